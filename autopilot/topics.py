@@ -1,0 +1,129 @@
+"""The autopilot's internal messages: what flows between estimator, reference, controllers and mixer.
+
+Like PX4's uORB messages, each carries a microsecond timestamp on simulated time, units and frames
+in its field names, and NaN in a setpoint field means "not controlled". Frames: NED world, FRD body,
+quaternions (w, x, y, z) body → NED (see :mod:`flightkit.frames`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _zeros3() -> np.ndarray:
+    return np.zeros(3)
+
+
+@dataclass
+class ImuSample:
+    """One IMU frame from HIL_SENSOR."""
+
+    time_us: int
+    accel_frd_mps2: np.ndarray  # specific force, body FRD (m/s²); about (0, 0, -9.81) at rest
+    gyro_frd_rps: np.ndarray  # angular rate, body FRD (rad/s)
+
+
+@dataclass
+class GpsSample:
+    """One GPS fix from HIL_GPS, already converted to NED around home."""
+
+    time_us: int
+    pos_ned_m: np.ndarray
+    vel_ned_mps: np.ndarray
+    eph_m: float  # horizontal position accuracy (m)
+    epv_m: float  # vertical position accuracy (m)
+    fix_type: int  # 3 = 3D fix
+    satellites: int
+
+
+@dataclass
+class BaroSample:
+    """Barometric altitude from HIL_SENSOR."""
+
+    time_us: int
+    pressure_alt_m: float  # ISA pressure altitude AMSL (m)
+
+
+@dataclass
+class MagSample:
+    """Magnetometer from HIL_SENSOR."""
+
+    time_us: int
+    field_frd_gauss: np.ndarray  # earth field in body FRD (gauss)
+
+
+@dataclass
+class EstimatedState:
+    """The estimator's output (PX4: vehicle_local_position + vehicle_attitude + angular_velocity)."""
+
+    time_us: int
+    pos_ned_m: np.ndarray = field(default_factory=_zeros3)
+    vel_ned_mps: np.ndarray = field(default_factory=_zeros3)
+    quat_wxyz: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
+    rates_frd_rps: np.ndarray = field(default_factory=_zeros3)  # gyro minus estimated bias
+    accel_ned_mps2: np.ndarray = field(default_factory=_zeros3)  # kinematic acceleration (gravity removed)
+    valid: bool = False  # True once aligned and every state is usable for control
+
+
+@dataclass
+class ReferenceHorizon:
+    """The time-parametrised reference over a horizon: row k is the reference at t0 + k·dt.
+
+    Row 0 is "now". Arrays are (N+1, 3) NED; ``yaw_rad`` is (N+1,).
+    """
+
+    time_us: int
+    dt_s: float
+    pos_ned_m: np.ndarray
+    vel_ned_mps: np.ndarray
+    acc_ned_mps2: np.ndarray
+    yaw_rad: np.ndarray
+
+
+@dataclass
+class AttitudeThrustSetpoint:
+    """What a position controller asks of the inner loop (PX4: vehicle_attitude_setpoint)."""
+
+    time_us: int
+    quat_wxyz: np.ndarray  # desired attitude, body FRD → NED
+    thrust_n: float  # collective thrust along body -z (N), >= 0
+    acc_cmd_ned_mps2: np.ndarray = field(default_factory=_zeros3)  # the acceleration it came from
+
+
+@dataclass
+class RateThrustSetpoint:
+    """What the attitude controller asks of the rate controller (PX4: vehicle_rates_setpoint)."""
+
+    time_us: int
+    rates_frd_rps: np.ndarray
+    thrust_n: float
+
+
+@dataclass
+class TorqueThrustSetpoint:
+    """What the rate controller asks of the mixer."""
+
+    time_us: int
+    torque_frd_nm: np.ndarray
+    thrust_n: float
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One stored mission item (MISSION_ITEM_INT, validated and normalised by the mission server).
+
+    ``lat_deg``/``lon_deg`` are NaN for items without a position; ``alt_m`` is relative to home when
+    ``alt_relative`` is true, AMSL otherwise. ``params`` are param1…param4 as sent.
+    """
+
+    seq: int
+    command: int  # MAV_CMD
+    frame: int  # MAV_FRAME as received
+    params: tuple[float, float, float, float]
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    alt_relative: bool
+    autocontinue: bool = True

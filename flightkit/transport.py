@@ -1,0 +1,161 @@
+"""Asyncio MAVLink 2 over UDP on pymavlink's codec.
+
+One :class:`MavlinkUdp` is one UDP socket speaking MAVLink 2 (common dialect):
+
+- ``udpout:HOST:PORT`` binds its own ephemeral local socket and sends to HOST:PORT; whoever answers
+  is heard, replies still go to HOST:PORT.
+- ``udpin:HOST:PORT`` binds HOST:PORT and sends to whoever spoke last (nothing before that).
+
+Every datagram is decoded on its own: garbage, bad-CRC or truncated datagrams are dropped and counted
+in :attr:`MavlinkUdp.stats`, never raised. A send with nobody listening (ICMP port unreachable) is not
+an error. Encoding helpers come from pymavlink: ``link.mav.heartbeat_send(...)`` sends at once.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import errno
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from flightkit.addresses import AddressError, LinkAddress  # noqa: E402
+
+MessageHandler = Callable[[mavlink.MAVLink_message, "MavlinkUdp"], None]
+
+
+@dataclass
+class LinkStats:
+    """Counters of one link since it opened."""
+
+    datagrams_received: int = 0
+    messages_received: int = 0
+    messages_sent: int = 0
+    malformed_dropped: int = 0
+    send_errors: int = 0
+
+    @property
+    def drop_rate(self) -> float:
+        """Fraction (0…1) of received datagrams that were malformed."""
+        return self.malformed_dropped / self.datagrams_received if self.datagrams_received else 0.0
+
+
+class MavlinkUdp(asyncio.DatagramProtocol):
+    """A MAVLink 2 endpoint on one UDP socket; see the module docstring for the two modes."""
+
+    def __init__(
+        self, address: LinkAddress, system_id: int, component_id: int, on_message: MessageHandler | None
+    ) -> None:
+        self.address = address
+        self.stats = LinkStats()
+        self.on_message = on_message
+        self.mav = mavlink.MAVLink(self, srcSystem=system_id, srcComponent=component_id)
+        self._decoder = mavlink.MAVLink(None)
+        self._decoder.robust_parsing = True
+        self._transport: asyncio.DatagramTransport | None = None
+        self._queue: asyncio.Queue[mavlink.MAVLink_message] | None = None
+        self.peer: tuple[str, int] | None = (
+            (address.host, address.port) if address.mode == "udpout" else None
+        )
+        self.last_sender: tuple[str, int] | None = None
+
+    @classmethod
+    async def open(
+        cls,
+        address: LinkAddress,
+        system_id: int = 255,
+        component_id: int = 190,
+        on_message: MessageHandler | None = None,
+    ) -> MavlinkUdp:
+        """Open the socket. Without ``on_message`` received messages queue up for :meth:`recv`.
+
+        Raises :class:`AddressError` when the local address cannot be bound (for example in use).
+        """
+        loop = asyncio.get_running_loop()
+        if address.mode == "udpin":
+            local = (address.host, address.port)
+        else:
+            local = ("127.0.0.1" if address.host.startswith("127.") else "0.0.0.0", 0)
+        try:
+            _, protocol = await loop.create_datagram_endpoint(
+                lambda: cls(address, system_id, component_id, on_message), local_addr=local
+            )
+        except OSError as exc:
+            reason = "port in use" if exc.errno == errno.EADDRINUSE else exc.strerror
+            raise AddressError(f"cannot bind {local[0]}:{local[1]} for {address}: {reason}") from None
+        if on_message is None:
+            protocol._queue = asyncio.Queue()
+        return protocol
+
+    @property
+    def local_port(self) -> int:
+        """The UDP port this endpoint is bound to."""
+        assert self._transport is not None
+        return self._transport.get_extra_info("sockname")[1]
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:  # noqa: D102
+        self._transport = transport  # type: ignore[assignment]
+
+    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:  # noqa: D102
+        self.stats.datagrams_received += 1
+        messages = self._decode(data)
+        if messages is None:
+            self.stats.malformed_dropped += 1
+            return
+        self.last_sender = addr
+        if self.address.mode == "udpin":
+            self.peer = addr
+        for msg in messages:
+            self.stats.messages_received += 1
+            if self.on_message is not None:
+                self.on_message(msg, self)
+            elif self._queue is not None:
+                self._queue.put_nowait(msg)
+
+    def error_received(self, exc: Exception) -> None:  # noqa: D102
+        self.stats.send_errors += 1  # ICMP refused: nobody listening yet, not an error
+
+    def _decode(self, data: bytes) -> list[mavlink.MAVLink_message] | None:
+        """Decode one datagram; None if any part of it is malformed (it is then dropped whole)."""
+        decoder = self._decoder
+        try:
+            messages = decoder.parse_buffer(data) or []
+        except mavlink.MAVError:
+            messages = None
+        if decoder.buf_len() != 0:  # truncated tail: forget it so it cannot spoil the next datagram
+            decoder.buf = bytearray()
+            decoder.buf_index = 0
+            decoder.expected_length = mavlink.HEADER_LEN_V1 + 2
+            messages = None
+        if not messages or any(m.get_type() == "BAD_DATA" for m in messages):
+            return None
+        return messages
+
+    def write(self, buf: bytes) -> None:
+        """Send one encoded packet to the peer (pymavlink calls this from ``mav.send``)."""
+        if self._transport is None or self.peer is None:
+            return
+        self.stats.messages_sent += 1
+        self._transport.sendto(bytes(buf), self.peer)
+
+    def send(self, msg: mavlink.MAVLink_message) -> None:
+        """Encode and send a message built by ``link.mav.<name>_encode(...)``."""
+        self.mav.send(msg)
+
+    async def recv(self, timeout_s: float | None = None) -> mavlink.MAVLink_message:
+        """Next received message (only when opened without ``on_message``); TimeoutError on timeout."""
+        assert self._queue is not None, "recv() needs a link opened without on_message"
+        return await asyncio.wait_for(self._queue.get(), timeout_s)
+
+    def close(self) -> None:
+        """Close the socket."""
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+
+
+__all__ = ["AddressError", "LinkStats", "MavlinkUdp", "mavlink"]
