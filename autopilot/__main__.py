@@ -1,0 +1,73 @@
+"""``autopilot``: EKF + MPC/PID at a fixed rate on simulated time, speaking MAVLink to ground stations.
+
+    autopilot --sim 127.0.0.1:4560 --controller mpc --gcs udpout:127.0.0.1:14550
+              --api udpout:127.0.0.1:14540 --sysid 1 --state-dir DIR
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+from pathlib import Path
+
+from flightkit.addresses import AddressError, LinkAddress, parse_host_port, parse_link
+from flightkit.cli import OneLineArgumentParser, fail, setup_logging
+
+
+def _sim_address(text: str) -> LinkAddress:
+    try:
+        host, port = parse_host_port(text.removeprefix("udpout:"))
+    except AddressError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return LinkAddress("udpout", host, port)
+
+
+def _out_link(text: str) -> LinkAddress:
+    try:
+        return parse_link(text, default_mode="udpout")
+    except AddressError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _sysid(text: str) -> int:
+    if not text.isdigit() or not 1 <= int(text) <= 254:
+        raise argparse.ArgumentTypeError(f"system id {text!r} must be 1-254")
+    return int(text)
+
+
+def build_parser() -> OneLineArgumentParser:
+    """The command line of ``autopilot``."""
+    p = OneLineArgumentParser(prog="autopilot", description=__doc__.splitlines()[0])
+    p.add_argument("--sim", type=_sim_address, default=_sim_address("127.0.0.1:4560"),
+                   help="the plant's HIL address HOST:PORT (default 127.0.0.1:4560)")
+    p.add_argument("--controller", choices=["mpc", "pid"], default="mpc",
+                   help="position controller at start (sets CTRL_TYPE; default mpc)")
+    p.add_argument("--gcs", type=_out_link, action="append", default=None,
+                   help="ground-station link (repeatable; default udpout:127.0.0.1:14550)")
+    p.add_argument("--api", type=_out_link, action="append", default=None,
+                   help="API link, e.g. for MAVSDK (repeatable; default udpout:127.0.0.1:14540)")
+    p.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (default 1)")
+    p.add_argument("--state-dir", type=Path, default=Path("autopilot-state"),
+                   help="where parameters and the mission persist (default ./autopilot-state)")
+    p.add_argument("--verbose", action="store_true", help="debug logging")
+    return p
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of ``autopilot``."""
+    opts = build_parser().parse_args(argv)
+    opts.gcs = opts.gcs or [_out_link("udpout:127.0.0.1:14550")]
+    opts.api = opts.api or [_out_link("udpout:127.0.0.1:14540")]
+    setup_logging("autopilot", opts.verbose)
+    from autopilot.app import run  # the heavy imports only once the command line is good
+
+    try:
+        asyncio.run(run(opts))
+    except AddressError as exc:
+        fail("autopilot", str(exc))
+    except KeyboardInterrupt:
+        pass
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,157 @@
+"""The HIL link to the plant (shared/CONTRACT.md "Plant ⇄ autopilot"): the autopilot's only contact
+with the simulator.
+
+It sends HEARTBEAT at 1 Hz (wall clock: the plant starts on the first one), decodes HIL_SENSOR /
+HIL_GPS into :mod:`autopilot.topics` samples, hands each IMU frame to the flight core and answers it
+with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``. A re-sent frame
+(same ``time_usec``) is answered with the same controls and not run again. HIL_STATE_QUATERNION
+(truth) is passed on for relaying only; it never reaches the estimator.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
+from flightkit.addresses import LinkAddress
+from flightkit.frames import geodetic_to_ned
+from flightkit.transport import MavlinkUdp, mavlink
+
+log = logging.getLogger("autopilot.hil")
+
+_ACCEL_GYRO_BITS = 0x3F
+_MAG_BITS = 0x1C0
+_PRESSURE_ALT_BIT = 0x800
+_LOCKSTEP_FLAG = 1
+
+
+@dataclass(frozen=True)
+class GeodeticOrigin:
+    """The local NED origin (home): the first 3D GPS fix."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+
+
+class FrameHandler(Protocol):
+    """What the flight core offers the HIL link."""
+
+    def on_gps(self, gps: GpsSample) -> None:
+        """A GPS fix (NED around the origin) arrived; fuse it with the next IMU frame."""
+
+    def on_imu_frame(
+        self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
+    ) -> tuple[tuple[float, float, float, float], bool]:
+        """Run one 250 Hz frame; the four normalised motor commands and whether armed."""
+
+
+class HilLink:
+    """Bridge between the plant's UDP socket and a :class:`FrameHandler`."""
+
+    def __init__(
+        self,
+        sim_address: LinkAddress,
+        system_id: int,
+        handler: FrameHandler,
+        on_truth: Callable[[mavlink.MAVLink_hil_state_quaternion_message], None],
+        on_origin: Callable[[GeodeticOrigin], None],
+    ) -> None:
+        self.sim_address = sim_address
+        self.system_id = system_id
+        self.handler = handler
+        self.on_truth = on_truth
+        self.on_origin = on_origin
+        self.origin: GeodeticOrigin | None = None
+        self.link: MavlinkUdp | None = None
+        self.frames_run = 0
+        self.frames_repeated = 0
+        self._last_frame_us = -1
+        self._last_answer: mavlink.MAVLink_message | None = None
+        self._heartbeat_task: asyncio.Task[None] | None = None
+
+    @property
+    def time_us(self) -> int:
+        """Simulated time of the newest frame (µs), -1 before the first."""
+        return self._last_frame_us
+
+    async def open(self) -> None:
+        """Open the socket and start the 1 Hz heartbeat."""
+        self.link = await MavlinkUdp.open(self.sim_address, self.system_id, 1, self._on_message)
+        self._heartbeat_task = asyncio.create_task(self._heartbeat_loop())
+
+    def close(self) -> None:
+        """Stop the heartbeat and close the socket."""
+        if self._heartbeat_task is not None:
+            self._heartbeat_task.cancel()
+        if self.link is not None:
+            self.link.close()
+
+    async def _heartbeat_loop(self) -> None:
+        assert self.link is not None
+        while True:
+            self.link.mav.heartbeat_send(
+                mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, mavlink.MAV_STATE_ACTIVE
+            )
+            await asyncio.sleep(1.0)
+
+    def _on_message(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:
+        kind = msg.get_type()
+        if kind == "HIL_SENSOR":
+            self._on_sensor(msg, link)
+        elif kind == "HIL_GPS":
+            self._on_gps(msg)
+        elif kind == "HIL_STATE_QUATERNION":
+            self.on_truth(msg)
+
+    def _on_gps(self, msg: mavlink.MAVLink_hil_gps_message) -> None:
+        lat_deg, lon_deg, alt_m = msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3
+        if self.origin is None:
+            if msg.fix_type < 3:
+                return
+            self.origin = GeodeticOrigin(lat_deg, lon_deg, alt_m)
+            log.info("origin (home) set at %.7f, %.7f, %.2f m AMSL", lat_deg, lon_deg, alt_m)
+            self.on_origin(self.origin)
+        o = self.origin
+        self.handler.on_gps(
+            GpsSample(
+                time_us=msg.time_usec,
+                pos_ned_m=geodetic_to_ned(lat_deg, lon_deg, alt_m, o.lat_deg, o.lon_deg, o.alt_m),
+                vel_ned_mps=np.array([msg.vn, msg.ve, msg.vd]) * 0.01,
+                eph_m=msg.eph * 0.01,
+                epv_m=msg.epv * 0.01,
+                fix_type=msg.fix_type,
+                satellites=msg.satellites_visible,
+            )
+        )
+
+    def _on_sensor(self, msg: mavlink.MAVLink_hil_sensor_message, link: MavlinkUdp) -> None:
+        t_us = msg.time_usec
+        if t_us == self._last_frame_us and self._last_answer is not None:
+            self.frames_repeated += 1
+            link.send(self._last_answer)
+            return
+        if t_us < self._last_frame_us:
+            log.warning("plant time went back from %d to %d us; following it", self._last_frame_us, t_us)
+        self._last_frame_us = t_us
+        updated = msg.fields_updated
+        if updated & _ACCEL_GYRO_BITS != _ACCEL_GYRO_BITS:
+            return
+        imu = ImuSample(
+            t_us, np.array([msg.xacc, msg.yacc, msg.zacc]), np.array([msg.xgyro, msg.ygyro, msg.zgyro])
+        )
+        baro = BaroSample(t_us, msg.pressure_alt) if updated & _PRESSURE_ALT_BIT else None
+        mag = MagSample(t_us, np.array([msg.xmag, msg.ymag, msg.zmag])) if updated & _MAG_BITS else None
+        motors, armed = self.handler.on_imu_frame(imu, baro, mag)
+        self.frames_run += 1
+        mode = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0
+        self._last_answer = link.mav.hil_actuator_controls_encode(
+            t_us, [*motors, *([0.0] * 12)], mode, _LOCKSTEP_FLAG
+        )
+        link.send(self._last_answer)

@@ -1,0 +1,28 @@
+# docker compose up --build --abort-on-container-exit --exit-code-from gcs
+# flies the square once; the run folder lands in ./runs on the host.
+# Without an image registry: ../shared/tools/local-docker, then
+#   BASE_IMAGE=sitl-base:bookworm docker-compose up --build --abort-on-container-exit --exit-code-from gcs
+x-image: &image
+  build:
+    context: .
+    args:
+      BASE_IMAGE: ${BASE_IMAGE:-python:3.12-slim}
+  image: quad-mpc-sitl:latest
+  network_mode: host
+
+services:
+  sitl:
+    <<: *image
+    command: ["sitl", "--listen", "127.0.0.1:4560", "--speed", "${SITL_SPEED:-0}", "--seed", "${SEED:-0}"]
+  autopilot:
+    <<: *image
+    depends_on: [sitl]
+    command: ["autopilot", "--sim", "127.0.0.1:4560", "--controller", "${CONTROLLER:-mpc}",
+              "--gcs", "udpout:127.0.0.1:14550", "--api", "udpout:127.0.0.1:14540",
+              "--state-dir", "/tmp/autopilot-state"]
+  gcs:
+    <<: *image
+    depends_on: [autopilot]
+    volumes:
+      - ./runs:/app/runs
+    command: ["sh", "-c", "gcs fly-square --connect udpin:0.0.0.0:14550 --side 10 --alt 5 --speed 2 --controller ${CONTROLLER:-mpc} --seed ${SEED:-0} --timeout 600 --out /app/runs/compose-$$(date +%Y%m%d-%H%M%S)"]

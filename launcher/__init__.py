@@ -1,0 +1,1 @@
+"""The launcher: owns the lifetimes of the plant, autopilot and ground-station processes of one run."""
