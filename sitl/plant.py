@@ -1,0 +1,165 @@
+"""The plant without sockets: physics, wind and sensors on simulated time, producing HIL frames.
+
+One frame per IMU period. :meth:`Plant.frame` gives the encoded datagrams of the frame at
+:attr:`Plant.time_us` (HIL_GPS when a fix is delivered, HIL_STATE_QUATERNION at the truth rate, then
+HIL_SENSOR); :meth:`Plant.advance` applies the motor commands answering it for one IMU period of
+fixed physics steps. Every random stream comes from ``--seed`` through ``SeedSequence.spawn``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flightkit.airframe import Airframe
+from flightkit.frames import ned_to_geodetic
+from flightkit.simclock import USEC_PER_S, RateSchedule
+from sitl.dynamics import MotorCommands, PlantState, QuadrotorModel
+from sitl.ground import HARD_LANDING_SPEED_MPS
+from sitl.hil_messages import UPDATED_ACCEL, UPDATED_BARO, UPDATED_GYRO, UPDATED_MAG, HilEncoder
+from sitl.sensors.baro import BaroConfig, Barometer, isa_density_ratio
+from sitl.sensors.gps import Gps, GpsConfig
+from sitl.sensors.imu import Imu, ImuConfig
+from sitl.sensors.mag import MagConfig, Magnetometer
+from sitl.wind import Wind, WindConfig
+
+log = logging.getLogger("sitl.plant")
+
+
+@dataclass(frozen=True)
+class Home:
+    """The NED origin on the ground (degrees, metres AMSL)."""
+
+    lat_deg: float = 47.397742
+    lon_deg: float = 8.545594
+    alt_m: float = 488.0
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Everything the plant is built from. ``airframe`` is the true (possibly scaled) one."""
+
+    airframe: Airframe
+    home: Home = field(default_factory=Home)
+    wind: WindConfig = field(default_factory=WindConfig)
+    seed: int = 0
+    physics_rate_hz: float = 1000.0
+    truth_rate_hz: float = 50.0
+    imu: ImuConfig = field(default_factory=ImuConfig)
+    baro: BaroConfig = field(default_factory=BaroConfig)
+    mag: MagConfig = field(default_factory=MagConfig)
+    gps: GpsConfig = field(default_factory=GpsConfig)
+
+    def noiseless(self) -> PlantConfig:
+        """The same plant with every sensor noise and bias and the wind gusts off (mean wind kept)."""
+        return dataclasses.replace(
+            self,
+            wind=dataclasses.replace(self.wind, gust_std_horizontal_mps=0.0, gust_std_vertical_mps=0.0),
+            imu=self.imu.noiseless(),
+            baro=self.baro.noiseless(),
+            mag=self.mag.noiseless(),
+            gps=self.gps.noiseless(),
+        )
+
+
+def frame_timing(physics_rate_hz: float, imu_rate_hz: float) -> tuple[int, int]:
+    """(physics step µs, physics steps per IMU frame); ValueError unless they divide evenly."""
+    if physics_rate_hz <= 0 or imu_rate_hz <= 0:
+        raise ValueError("physics and IMU rates must be > 0 Hz")
+    step_us = USEC_PER_S / physics_rate_hz
+    steps = physics_rate_hz / imu_rate_hz
+    if step_us != round(step_us) or steps != round(steps) or steps < 1:
+        raise ValueError(
+            f"physics rate {physics_rate_hz:g} Hz must be a whole number of µs per step and a whole "
+            f"multiple of the IMU rate {imu_rate_hz:g} Hz"
+        )
+    return round(step_us), round(steps)
+
+
+class Plant:
+    """The simulated vehicle and its sensors, advanced one IMU frame at a time."""
+
+    def __init__(self, config: PlantConfig, initial_state: PlantState | None = None) -> None:
+        self.config = config
+        self.model = QuadrotorModel(config.airframe)
+        self.state = initial_state if initial_state is not None else PlantState()
+        self.time_us = 0
+        step_us, self._steps_per_frame = frame_timing(config.physics_rate_hz, config.imu.rate_hz)
+        self._dt_s = step_us / USEC_PER_S
+        self.frame_period_us = step_us * self._steps_per_frame
+        imu_seed, baro_seed, mag_seed, gps_seed, wind_seed = np.random.SeedSequence(config.seed).spawn(5)
+        home = config.home
+        self.imu = Imu(config.imu, np.random.default_rng(imu_seed))
+        self.baro = Barometer(config.baro, np.random.default_rng(baro_seed))
+        self.mag = Magnetometer(config.mag, np.random.default_rng(mag_seed))
+        self.gps = Gps(config.gps, np.random.default_rng(gps_seed), home.lat_deg, home.lon_deg, home.alt_m)
+        self.wind = Wind(config.wind, np.random.default_rng(wind_seed), self._dt_s)
+        self._baro_due = RateSchedule(config.baro.rate_hz)
+        self._mag_due = RateSchedule(config.mag.rate_hz)
+        self._gps_due = RateSchedule(config.gps.rate_hz)
+        self._truth_due = RateSchedule(config.truth_rate_hz)
+        self._mag_frd_gauss = (0.0, 0.0, 0.0)
+        self._baro = (0.0, 0.0, 0.0)
+        self.encoder = HilEncoder()
+        self.touchdowns = 0
+        self.hard_landings = 0
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time (s)."""
+        return self.time_us / USEC_PER_S
+
+    def frame(self) -> list[bytes]:
+        """The encoded datagrams of the frame at :attr:`time_us`; call once per frame."""
+        t, s = self.time_us, self.state
+        wind = self.wind.wind_ned_mps
+        home = self.config.home
+        datagrams = []
+        if self._gps_due.due(t):
+            self.gps.measure(t, s.pos_ned_m, s.vel_ned_mps)
+        fix = self.gps.pop_ready(t)
+        if fix is not None:
+            datagrams.append(self.encoder.gps(t, fix))
+        specific_force = self.model.specific_force_frd(s, wind)
+        if self._truth_due.due(t):
+            lat_lon_alt = ned_to_geodetic(s.pos_ned_m, home.lat_deg, home.lon_deg, home.alt_m)
+            airspeed = math.dist(s.vel_ned_mps, wind)
+            indicated = airspeed * math.sqrt(isa_density_ratio(lat_lon_alt[2]))
+            datagrams.append(
+                self.encoder.state_quaternion(t, s, lat_lon_alt, specific_force, airspeed, indicated)
+            )
+        imu = self.imu.sample(specific_force, s.rates_frd_rps)
+        updated = UPDATED_ACCEL | UPDATED_GYRO
+        if self._mag_due.due(t):
+            self._mag_frd_gauss = self.mag.sample(s.quat_wxyz)
+            updated |= UPDATED_MAG
+        if self._baro_due.due(t):
+            self._baro = self.baro.sample(home.alt_m - s.pos_ned_m[2])
+            updated |= UPDATED_BARO
+        datagrams.append(self.encoder.sensor(t, imu, self._mag_frd_gauss, self._baro, updated))
+        return datagrams
+
+    def advance(self, commands: MotorCommands) -> None:
+        """Hold the normalised motor commands (each in [0, 1]) for one frame period."""
+        step, wind, dt_s = self.model.step, self.wind, self._dt_s
+        state = self.state
+        for _ in range(self._steps_per_frame):
+            new = step(state, commands, dt_s, wind.advance())
+            if new.on_ground and not state.on_ground:
+                self._touched_down(new.touchdown_speed_mps)
+            state = new
+        self.state = state
+        self.time_us += self.frame_period_us
+
+    def _touched_down(self, speed_mps: float) -> None:
+        self.touchdowns += 1
+        if speed_mps > HARD_LANDING_SPEED_MPS:
+            self.hard_landings += 1
+            log.warning("hard landing at t=%.3f s: %.2f m/s (limit %.1f m/s)", self.time_s, speed_mps,
+                        HARD_LANDING_SPEED_MPS)
+        else:
+            log.info("touchdown at t=%.3f s: %.2f m/s", self.time_s, speed_mps)

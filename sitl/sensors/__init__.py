@@ -1,0 +1,1 @@
+"""Simulated sensors, one module each, each with its own seeded generator (see :mod:`sitl.plant`)."""

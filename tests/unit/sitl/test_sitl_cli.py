@@ -1,0 +1,56 @@
+"""The ``sitl`` command line: every bad value gets one clear line and a non-zero exit."""
+
+from __future__ import annotations
+
+import socket
+
+import pytest
+
+from sitl.__main__ import main, parse_args
+from sitl.plant import Home
+
+
+@pytest.mark.parametrize(
+    ("args", "mentions"),
+    [
+        (["--speed", "-1"], "--speed"),
+        (["--mass-scale", "0"], "--mass-scale"),
+        (["--inertia-scale", "-2"], "--inertia-scale"),
+        (["--home", "47.4,8.5"], "--home"),
+        (["--home", "95,8.5,400"], "latitude"),
+        (["--wind", "north,0,0"], "--wind"),
+        (["--seed", "-3"], "--seed"),
+        (["--gps-latency-ms", "-5"], "--gps-latency-ms"),
+        (["--listen", "127.0.0.1"], "address"),
+        (["--listen", "localhost:70000"], "address"),
+        (["--imu-rate-hz", "300"], "IMU rate"),
+    ],
+)
+def test_bad_values_give_one_line_and_a_non_zero_exit(
+    args: list[str], mentions: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(args)
+    assert exit_info.value.code != 0
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and mentions in lines[0] and lines[0].startswith("sitl: error:")
+
+
+def test_port_in_use_gives_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        with pytest.raises(SystemExit) as exit_info:
+            main(["--listen", f"127.0.0.1:{busy.getsockname()[1]}"])
+    assert exit_info.value.code != 0
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "in use" in lines[0]
+
+
+def test_defaults_follow_the_contract() -> None:
+    args = parse_args([])
+    assert args.listen == "127.0.0.1:4560"
+    assert (args.speed, args.seed, args.mass_scale, args.inertia_scale) == (1.0, 0, 1.0, 1.0)
+    assert args.home == Home(47.397742, 8.545594, 488.0)
+    assert args.wind == (0.0, 0.0, 0.0)
+    assert (args.physics_rate_hz, args.imu_rate_hz, args.gps_latency_ms) == (1000, 250, 0)
+    assert not args.no_noise
