@@ -1,0 +1,379 @@
+"""The navigation filter: an error-state EKF on filterpy, driven by the IMU, aided by GPS, baro and mag.
+
+filterpy's :class:`~filterpy.kalman.ExtendedKalmanFilter` holds the error state δx (16, see
+:mod:`.errorstate`) and its covariance and does the covariance predict (F P Fᵀ + Q) and the Joseph-form
+update. The nominal state lives in :class:`.errorstate.NominalState` and is propagated by strapdown
+integration. δx is zero between updates: every update's δx is injected into the nominal state and
+reset to zero at once, so predicting δx is a no-op, and each update is handed the innovation formed
+against the nominal state (the prediction of a zero δx is zero).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+
+from autopilot.estimation.alignment import GroundAligner
+from autopilot.estimation.config import EkfConfig
+from autopilot.estimation.errorstate import (
+    ACCEL_BIAS,
+    ATT,
+    BARO_OFFSET,
+    GYRO_BIAS,
+    N_ERROR,
+    POS,
+    VEL,
+    NominalState,
+    process_noise,
+    update_transition,
+)
+from autopilot.estimation.health import USEC_PER_S, EkfHealth, SensorChannel, innovation_test_ratio
+from autopilot.estimation.measurements import heading_innovation
+from autopilot.topics import BaroSample, EstimatedState, GpsSample, ImuSample, MagSample
+from flightkit.frames import quat_to_rotmat, skew
+
+UNAIDED_POS_STD_M = 10.0
+"""Position uncertainty from alignment until the first GPS fix resets it."""
+UNAIDED_VEL_STD_MPS = 0.5
+"""Velocity uncertainty from alignment (at rest) until the first GPS fix resets it."""
+
+_ATT_ACCEL_BIAS = np.r_[ATT, ACCEL_BIAS]
+
+
+class _ErrorStateFilter(ExtendedKalmanFilter):
+    """filterpy's EKF whose state is the error state."""
+
+    def predict_x(self, u: object = 0) -> None:
+        """δx is zero between updates; the nominal state carries the motion."""
+
+
+def _given(_dx: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """filterpy callback returning a precomputed Jacobian or prediction."""
+    return value
+
+
+def _finite(*values: np.ndarray) -> bool:
+    """True if every element is finite (a sum is non-finite if any term is inf or NaN)."""
+    return math.isfinite(float(sum(float(v.sum()) for v in values)))
+
+
+class NavigationEkf:
+    """Position, velocity, attitude and IMU biases from IMU, GPS, barometer and magnetometer.
+
+    Call :meth:`predict` with every IMU sample and the ``fuse_*`` methods as the other sensors'
+    samples arrive (same simulated clock). The filter first aligns on the ground (the vehicle at
+    rest for ``EKF_ALIGN_T``), then resets position and velocity to the first 3D GPS fix.
+    ``config`` is read at construction: changed parameters take effect in a new filter.
+    """
+
+    def __init__(self, config: EkfConfig | None = None) -> None:
+        self.config = config if config is not None else EkfConfig()
+        cfg = self.config
+        self._kf = _ErrorStateFilter(dim_x=N_ERROR, dim_z=6)
+        self._kf.x = np.zeros(N_ERROR)
+        self._kf.F = np.eye(N_ERROR)
+        self._nominal = NominalState()
+        self._aligner = GroundAligner(cfg)
+        self._aligned = False
+        self._gps_initialised = False
+        self._baro_offset_initialised = False
+        self._last_imu_us: int | None = None
+        self._now_us = 0
+        self._q_dt_s = -1.0
+
+        self._gps_pos = SensorChannel()
+        self._gps_vel = SensorChannel()
+        self._baro = SensorChannel()
+        self._mag = SensorChannel()
+        self._imu_samples = 0
+        self._imu_rejected = 0
+        self._imu_gaps = 0
+        self._pos_resets = 0
+        self._vel_resets = 0
+
+        self._gps_h = np.zeros((6, N_ERROR))
+        self._gps_h[0:6, 0:6] = np.eye(6)
+        self._gps_var = np.array(
+            [cfg.gps_pos_noise_m**2] * 2 + [cfg.gps_alt_noise_m**2] + [cfg.gps_vel_noise_mps**2] * 3
+        )
+        self._gps_r = np.diag(self._gps_var)
+        self._gps_gates = (cfg.gps_pos_gate_sd,) * 3 + (cfg.gps_vel_gate_sd,) * 3
+        self._baro_h = np.zeros((1, N_ERROR))
+        self._baro_h[0, 2] = -1.0  # height = −z
+        self._baro_h[0, BARO_OFFSET] = 1.0
+        self._baro_r = np.array([[cfg.baro_noise_m**2]])
+        self._mag_h = np.zeros((1, N_ERROR))
+        self._zeros = {m: np.zeros(m) for m in (1, 3, 6)}
+
+    # ----------------------------------------------------------------------------------------------
+    # inputs
+
+    def predict(self, imu: ImuSample) -> None:
+        """Propagate to ``imu.time_us`` with this sample (dt from the previous sample's stamp)."""
+        if not _finite(imu.accel_frd_mps2, imu.gyro_frd_rps):
+            self._imu_rejected += 1
+            return
+        t = imu.time_us
+        if self._last_imu_us is None:
+            dt_s = 0.0
+        else:
+            dt_us = t - self._last_imu_us
+            if dt_us <= 0:
+                self._imu_rejected += 1
+                return
+            dt_s = dt_us / USEC_PER_S
+            if dt_s > self.config.imu_max_dt_s:
+                dt_s = self.config.imu_max_dt_s
+                self._imu_gaps += 1
+        self._last_imu_us = t
+        self._now_us = max(self._now_us, t)
+        self._imu_samples += 1
+        if not self._aligned:
+            self._aligner.add_imu(imu, dt_s)
+            self._try_align()
+            return
+        self._nominal.propagate(imu.gyro_frd_rps, imu.accel_frd_mps2, dt_s)
+        update_transition(self._kf.F, self._nominal, dt_s)
+        if dt_s != self._q_dt_s:
+            self._kf.Q = process_noise(self.config, dt_s)
+            self._q_dt_s = dt_s
+        self._kf.predict()
+
+    def fuse_gps(self, gps: GpsSample) -> bool:
+        """Fuse a GPS fix (NED position and velocity); True if all of it passed its gates and was used.
+
+        Position and velocity are gated separately and the part that passes is fused. The first fix
+        after alignment resets position and velocity; a part rejected while it has not been fused
+        for ``EKF_NOAID_TOUT`` resets its states to the fix.
+        """
+        t = gps.time_us
+        self._now_us = max(self._now_us, t)
+        if gps.fix_type < 3 or not _finite(gps.pos_ned_m, gps.vel_ned_mps):
+            return False
+        self._gps_pos.receive(t)
+        self._gps_vel.receive(t)
+        if not self._aligned:
+            return False
+        if not self._gps_initialised:
+            self._reset_position(gps)
+            self._reset_velocity(gps)
+            self._gps_initialised = True
+            return True
+        cfg = self.config
+        nom = self._nominal
+        p_mat = self._kf.P
+        var = self._gps_var
+        innov = np.concatenate((gps.pos_ned_m - nom.pos_ned_m, gps.vel_ned_mps - nom.vel_ned_mps))
+        gates = self._gps_gates
+        ratios = [innovation_test_ratio(innov[i], p_mat[i, i] + var[i], gates[i]) for i in range(6)]
+        pos_ok = self._gps_pos.record(t, max(ratios[0:3]))
+        vel_ok = self._gps_vel.record(t, max(ratios[3:6]))
+        rows = slice(0 if pos_ok else 3, 6 if vel_ok else 3)
+        if rows.start < rows.stop:
+            self._fuse(innov[rows], self._gps_h[rows], self._gps_r[rows, rows])
+        if not pos_ok and self._gps_pos.since_fused_s(t) > cfg.no_aid_timeout_s:
+            self._reset_position(gps)
+            pos_ok = True
+        if not vel_ok and self._gps_vel.since_fused_s(t) > cfg.no_aid_timeout_s:
+            self._reset_velocity(gps)
+            vel_ok = True
+        return pos_ok and vel_ok
+
+    def fuse_baro(self, baro: BaroSample) -> bool:
+        """Fuse a barometric altitude (AMSL) as height plus the estimated baro offset; True if fused.
+
+        The first sample after a height reset (alignment, GPS reset) re-references the offset to the
+        current height and is not fused.
+        """
+        t = baro.time_us
+        self._now_us = max(self._now_us, t)
+        alt_m = float(baro.pressure_alt_m)
+        if not math.isfinite(alt_m):
+            return False
+        self._baro.receive(t)
+        if not self._aligned:
+            return False
+        nom = self._nominal
+        p_mat = self._kf.P
+        var = self._baro_r[0, 0]
+        if not self._baro_offset_initialised:
+            # o = alt + z  ⇒  δo = δz − n: the offset inherits the height's covariance plus the noise
+            nom.baro_offset_m = alt_m + float(nom.pos_ned_m[2])
+            p_mat[BARO_OFFSET, :] = p_mat[2, :]
+            p_mat[:, BARO_OFFSET] = p_mat[:, 2]
+            p_mat[BARO_OFFSET, BARO_OFFSET] = p_mat[2, 2] + var
+            self._baro_offset_initialised = True
+            return False
+        innov = alt_m - (nom.baro_offset_m - float(nom.pos_ned_m[2]))
+        s = p_mat[2, 2] + p_mat[BARO_OFFSET, BARO_OFFSET] - 2.0 * p_mat[2, BARO_OFFSET] + var
+        if not self._baro.record(t, innovation_test_ratio(innov, s, self.config.baro_gate_sd)):
+            return False
+        self._fuse(np.array([innov]), self._baro_h, self._baro_r)
+        return True
+
+    def fuse_mag(self, mag: MagSample) -> bool:
+        """Fuse the tilt-compensated magnetic heading; True if fused (see :mod:`.measurements`)."""
+        t = mag.time_us
+        self._now_us = max(self._now_us, t)
+        if not _finite(mag.field_frd_gauss):
+            return False
+        self._mag.receive(t)
+        if not self._aligned:
+            self._aligner.add_mag(mag)
+            self._try_align()
+            return False
+        cfg = self.config
+        hi = heading_innovation(
+            quat_to_rotmat(self._nominal.quat_wxyz),
+            mag.field_frd_gauss,
+            cfg.mag_declination_deg,
+            cfg.mag_inclination_deg,
+            cfg.mag_noise_gauss,
+        )
+        if hi is None:
+            return False
+        s = float(hi.h_att @ self._kf.P[ATT, ATT] @ hi.h_att) + hi.var_rad2
+        if not self._mag.record(t, innovation_test_ratio(hi.innovation_rad, s, cfg.heading_gate_sd)):
+            return False
+        self._mag_h[0, ATT] = hi.h_att
+        self._fuse(np.array([hi.innovation_rad]), self._mag_h, np.array([[hi.var_rad2]]))
+        return True
+
+    # ----------------------------------------------------------------------------------------------
+    # outputs
+
+    def state(self) -> EstimatedState:
+        """The current estimate (copies); ``valid`` when aligned and healthy."""
+        nom = self._nominal
+        return EstimatedState(
+            time_us=self._last_imu_us if self._last_imu_us is not None else 0,
+            pos_ned_m=nom.pos_ned_m.copy(),
+            vel_ned_mps=nom.vel_ned_mps.copy(),
+            quat_wxyz=nom.quat_wxyz.copy(),
+            rates_frd_rps=nom.rates_frd_rps.copy(),
+            accel_ned_mps2=nom.accel_ned_mps2.copy(),
+            valid=self._aligned and self.health.healthy,
+        )
+
+    @property
+    def health(self) -> EkfHealth:
+        """Validity flags, sensor timeouts, persistent innovation failures and counters, now."""
+        cfg = self.config
+        now = self._now_us
+        tout, fail = cfg.sensor_timeout_s, cfg.fail_time_s
+        gps_pos = self._gps_pos.snapshot(now, tout, fail)
+        gps_vel = self._gps_vel.snapshot(now, tout, fail)
+        baro = self._baro.snapshot(now, tout, fail)
+        mag = self._mag.snapshot(now, tout, fail)
+        imu_timed_out = self._last_imu_us is None or now - self._last_imu_us > cfg.imu_timeout_s * USEC_PER_S
+        nom = self._nominal
+        finite = _finite(nom.pos_ned_m, nom.vel_ned_mps, nom.quat_wxyz, self._kf.P)
+        attitude_valid = self._aligned and not imu_timed_out and finite
+        position_valid = attitude_valid and self._gps_pos.since_fused_s(now) <= cfg.no_aid_timeout_s
+        velocity_valid = attitude_valid and self._gps_vel.since_fused_s(now) <= cfg.no_aid_timeout_s
+        channels = (gps_pos, gps_vel, baro, mag)
+        healthy = (
+            attitude_valid
+            and position_valid
+            and velocity_valid
+            and not any(c.timed_out or c.failing for c in channels)
+        )
+        return EkfHealth(
+            aligned=self._aligned,
+            attitude_valid=attitude_valid,
+            position_valid=position_valid,
+            velocity_valid=velocity_valid,
+            imu_timed_out=imu_timed_out,
+            gps_pos=gps_pos,
+            gps_vel=gps_vel,
+            baro=baro,
+            mag=mag,
+            imu_samples=self._imu_samples,
+            imu_rejected=self._imu_rejected,
+            imu_gaps=self._imu_gaps,
+            pos_resets=self._pos_resets,
+            vel_resets=self._vel_resets,
+            healthy=healthy,
+        )
+
+    @property
+    def aligned(self) -> bool:
+        """True once the ground alignment is done."""
+        return self._aligned
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """A copy of the error-state covariance (16×16, order in :mod:`.errorstate`)."""
+        return self._kf.P.copy()
+
+    @property
+    def covariance_diag(self) -> np.ndarray:
+        """The error-state variances (16,), order in :mod:`.errorstate`."""
+        return np.diag(self._kf.P).copy()
+
+    @property
+    def gyro_bias_rps(self) -> np.ndarray:
+        """Estimated gyro bias, body FRD (rad/s)."""
+        return self._nominal.gyro_bias_rps.copy()
+
+    @property
+    def accel_bias_mps2(self) -> np.ndarray:
+        """Estimated accelerometer bias, body FRD (m/s²)."""
+        return self._nominal.accel_bias_mps2.copy()
+
+    @property
+    def baro_offset_m(self) -> float:
+        """Estimated barometric altitude (AMSL) minus height above the origin (m)."""
+        return self._nominal.baro_offset_m
+
+    # ----------------------------------------------------------------------------------------------
+    # internals
+
+    def _try_align(self) -> None:
+        alignment = self._aligner.result()
+        if alignment is None:
+            return
+        cfg = self.config
+        self._nominal.quat_wxyz[:] = alignment.quat_wxyz
+        p_mat = np.zeros((N_ERROR, N_ERROR))
+        p_mat[POS, POS] = np.eye(3) * UNAIDED_POS_STD_M**2
+        p_mat[VEL, VEL] = np.eye(3) * UNAIDED_VEL_STD_MPS**2
+        p_mat[np.ix_(_ATT_ACCEL_BIAS, _ATT_ACCEL_BIAS)] = alignment.att_accel_bias_cov
+        p_mat[GYRO_BIAS, GYRO_BIAS] = np.eye(3) * cfg.gyro_bias_init_rps**2
+        p_mat[BARO_OFFSET, BARO_OFFSET] = UNAIDED_POS_STD_M**2  # re-referenced at the first baro sample
+        self._kf.P = p_mat
+        self._aligned = True
+
+    def _fuse(self, innovation: np.ndarray, h_mat: np.ndarray, r_mat: np.ndarray) -> None:
+        """filterpy update with an innovation, then inject δx and reset it (attitude: reset Jacobian)."""
+        kf = self._kf
+        kf.update(innovation, _given, _given, R=r_mat, args=(h_mat,), hx_args=(self._zeros[len(innovation)],))
+        dx = kf.x
+        self._nominal.inject(dx)
+        g_mat = np.eye(3) + 0.5 * skew(dx[ATT])  # global attitude error: δθ⁺ ≈ (I + ½[δθ̂]×) δθ − δθ̂
+        p_mat = kf.P
+        p_mat[ATT, :] = g_mat @ p_mat[ATT, :]
+        p_mat[:, ATT] = p_mat[:, ATT] @ g_mat.T
+        kf.P = 0.5 * (p_mat + p_mat.T)
+        dx[:] = 0.0
+
+    def _reset_position(self, gps: GpsSample) -> None:
+        self._nominal.pos_ned_m[:] = gps.pos_ned_m
+        self._reset_block(POS, self._gps_var[0:3])
+        self._baro_offset_initialised = False  # the height moved: re-reference the baro
+        self._pos_resets += 1
+        self._gps_pos.mark_fused(gps.time_us)
+
+    def _reset_velocity(self, gps: GpsSample) -> None:
+        self._nominal.vel_ned_mps[:] = gps.vel_ned_mps
+        self._reset_block(VEL, self._gps_var[3:6])
+        self._vel_resets += 1
+        self._gps_vel.mark_fused(gps.time_us)
+
+    def _reset_block(self, block: slice, var: np.ndarray) -> None:
+        p_mat = self._kf.P
+        p_mat[block, :] = 0.0
+        p_mat[:, block] = 0.0
+        p_mat[block, block] = np.diag(var)
