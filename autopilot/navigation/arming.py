@@ -1,0 +1,33 @@
+"""Vehicle health as the commander sees it, and the pre-arm checks on it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class VehicleHealth:
+    """Health flags the wiring fills at each commander update.
+
+    ``gcs_link_ok`` is false once the ground station's heartbeat has timed out (wall clock: the link
+    is real time); the others come from the estimator and the sensor drivers.
+    """
+
+    ekf_healthy: bool
+    gps_fix_ok: bool
+    sensors_present: bool
+    gcs_link_ok: bool
+
+
+def prearm_failures(health: VehicleHealth, home_set: bool) -> list[str]:
+    """Why arming is not allowed now, one readable reason per failing check (empty: arming allowed)."""
+    reasons = []
+    if not health.sensors_present:
+        reasons.append("sensors missing")
+    if not health.gps_fix_ok:
+        reasons.append("no 3D GPS fix")
+    if not health.ekf_healthy:
+        reasons.append("EKF not healthy")
+    if not home_set:
+        reasons.append("home position not set")
+    return reasons

@@ -1,0 +1,493 @@
+"""The commander: arming, flight modes, mission execution, landing and failsafes, on simulated time.
+
+The wiring calls :meth:`Commander.update` at 50 Hz with the estimate, the health flags and the
+thrust fraction the position controller last commanded, and :meth:`Commander.reference` for the
+controllers; MAVLink command handlers call the command methods, which answer a
+:class:`~autopilot.navigation.events.CommandOutcome`; :meth:`Commander.pop_events` gives what the
+operator should hear. While armed and ``landed_state`` is ON_GROUND the wiring keeps the motors at
+idle (before takeoff, and between touchdown and the automatic disarm).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.navigation import maneuvers, modes
+from autopilot.navigation.arming import VehicleHealth, prearm_failures
+from autopilot.navigation.config import DataLinkLossAction, LandDetectorConfig, NavigationConfig
+from autopilot.navigation.events import (
+    ACCEPTED,
+    ArmedChanged,
+    CommandOutcome,
+    Event,
+    ModeChanged,
+    Result,
+    Severity,
+    StatusText,
+)
+from autopilot.navigation.land_detector import LandDetector
+from autopilot.navigation.mission_executor import Home, MissionExecutor, MissionState
+from autopilot.navigation.modes import FlightMode
+from autopilot.navigation.reference import MotionLimits, ReferenceQueue, SegmentKind, Vec3
+from autopilot.paramspec import specs_of
+from autopilot.topics import EstimatedState, MissionItem, ReferenceHorizon
+from flightkit.frames import euler_from_quat, geodetic_to_ned
+
+_SPEED_SPEC = next(s for s in specs_of(NavigationConfig) if s.name == "MPC_XY_CRUISE")
+_TAKEOFF_SPEC = next(s for s in specs_of(NavigationConfig) if s.name == "MIS_TAKEOFF_ALT")
+
+
+class Commander:
+    """The vehicle's flight logic (PX4's commander + navigator), free of sockets and wall time."""
+
+    def __init__(self, config: NavigationConfig, land_config: LandDetectorConfig | None = None) -> None:
+        self._config = config
+        self._detector = LandDetector(land_config or LandDetectorConfig())
+        self._events: list[Event] = []
+        self._queue = ReferenceQueue()
+        self._speed_overrides: dict[str, float] = {}
+        self._limits = config.limits()
+        self._mission = MissionExecutor(config, self._queue, self._events.append, self._set_limits)
+        self._mode = modes.LOITER
+        self._armed = False
+        self._home: Home | None = None
+        self._t_s = 0.0
+        self._pos: Vec3 = (0.0, 0.0, 0.0)
+        self._prearm_reasons: tuple[str, ...] = tuple(
+            prearm_failures(VehicleHealth(False, False, False, False), home_set=False)
+        )
+        self._has_flown = False
+        self._landed_since_s: float | None = None
+        self._ekf_failsafe = False
+        self._gcs_failsafe = False
+
+    # ---- configuration and inputs -------------------------------------------------------------
+
+    @property
+    def config(self) -> NavigationConfig:
+        """The navigation parameters in use."""
+        return self._config
+
+    def update_config(self, config: NavigationConfig, land_config: LandDetectorConfig | None = None) -> None:
+        """New parameter values; they shape what is planned from now on (a running mission's later legs)."""
+        self._config = config
+        self._mission.config = config
+        if land_config is not None:
+            self._detector.config = land_config
+        self._refresh_limits()
+
+    def set_home(self, lat_deg: float, lon_deg: float, alt_m: float) -> None:
+        """Home (the NED origin): latitude, longitude (deg) and altitude (m AMSL)."""
+        if not all(math.isfinite(v) for v in (lat_deg, lon_deg, alt_m)):
+            raise ValueError("home must be finite")
+        self._home = (float(lat_deg), float(lon_deg), float(alt_m))
+        self._say(Severity.INFO, "Home position set")
+
+    @property
+    def home(self) -> Home | None:
+        """(lat deg, lon deg, alt m AMSL), or None before :meth:`set_home`."""
+        return self._home
+
+    def set_mission(self, items: list[MissionItem]) -> None:
+        """A new mission (items 0…n-1); a mission flying now is left for a hold where the vehicle is."""
+        if self._mission.state == MissionState.ACTIVE and self._armed and not self._on_ground:
+            self._say(Severity.WARNING, "Mission changed: holding")
+            self._enter_hold(modes.LOITER)
+        self._mission.set_items(items)
+
+    def update(
+        self, time_us: int, state: EstimatedState, health: VehicleHealth, thrust_fraction: float
+    ) -> None:
+        """One 50 Hz step: land detector, failsafes, mode logic, automatic disarm.
+
+        ``thrust_fraction`` is the collective thrust last commanded, as a fraction of the maximum.
+        """
+        t_s = time_us * 1e-6
+        self._t_s = t_s
+        p, v = state.pos_ned_m, state.vel_ned_mps
+        self._pos = (float(p[0]), float(p[1]), float(p[2]))
+        self._prearm_reasons = tuple(prearm_failures(health, self._home is not None))
+        height_m = -self._pos[2] if health.ekf_healthy else math.nan
+        was_landed = self._detector.landed
+        self._detector.update(
+            time_us, float(v[2]), math.hypot(float(v[0]), float(v[1])), height_m, thrust_fraction
+        )
+        if not self._armed:
+            self._queue.reset_hold(self._pos, t_s)
+            self._queue.yaw_rad = euler_from_quat(state.quat_wxyz)[2]
+            return
+        if was_landed and not self._detector.landed:
+            self._has_flown = True
+        elif self._detector.landed and not was_landed:
+            self._say(Severity.INFO, "Landing detected")
+            self._queue.reset_hold(self._pos, t_s)
+            if self._mode == modes.MISSION and not self._mission.executing_landing:
+                self._set_mode(modes.LOITER)  # an unplanned touchdown ends the mission run
+        self._check_failsafes(health)
+        self._run_mode()
+        self._check_auto_disarm()
+        self._queue.prune(t_s)
+
+    def reference(self, time_us: int, dt_s: float, n: int) -> ReferenceHorizon:
+        """The reference at ``time_us`` + k·``dt_s``, k = 0…n, for the position controllers."""
+        return self._queue.sample_horizon(time_us, dt_s, n)
+
+    def pop_events(self) -> list[Event]:
+        """Events since the last call, oldest first."""
+        events, self._events[:] = list(self._events), []
+        return events
+
+    # ---- state ---------------------------------------------------------------------------------
+
+    @property
+    def armed(self) -> bool:
+        """True while armed."""
+        return self._armed
+
+    @property
+    def mode(self) -> FlightMode:
+        """(main, sub) in PX4's numbering."""
+        return self._mode
+
+    @property
+    def custom_mode(self) -> int:
+        """HEARTBEAT.custom_mode."""
+        return self._mode.custom_mode
+
+    @property
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE: ON_GROUND, TAKEOFF (climbing from the ground), IN_AIR or LANDING."""
+        seg = self._queue.active(self._t_s)
+        if self._armed and seg.kind == SegmentKind.TAKEOFF and self._t_s < seg.end_s:
+            return mavlink.MAV_LANDED_STATE_TAKEOFF
+        if self._detector.landed:
+            return mavlink.MAV_LANDED_STATE_ON_GROUND
+        if self._armed and seg.kind == SegmentKind.DESCENT:
+            return mavlink.MAV_LANDED_STATE_LANDING
+        return mavlink.MAV_LANDED_STATE_IN_AIR
+
+    @property
+    def mission_current_seq(self) -> int:
+        """Sequence number of the current mission item."""
+        return self._mission.current_seq
+
+    @property
+    def mission_state(self) -> int:
+        """MISSION_STATE value of the mission."""
+        return int(self._mission.state)
+
+    @property
+    def prearm_ok(self) -> bool:
+        """True when arming would be allowed."""
+        return not self._prearm_reasons
+
+    @property
+    def prearm_reasons(self) -> tuple[str, ...]:
+        """Why arming is not allowed (empty when it is)."""
+        return self._prearm_reasons
+
+    # ---- commands ------------------------------------------------------------------------------
+
+    def arm(self) -> CommandOutcome:
+        """Arm if the pre-arm checks pass; armed in TAKEOFF or MISSION mode, the vehicle launches."""
+        if self._armed:
+            return ACCEPTED
+        if self._prearm_reasons:
+            return self._prearm_denied()
+        if self._mode == modes.MISSION and not self._mission.items:
+            return self._refuse("DENIED", "Arming denied: no mission")
+        self._armed = True
+        self._events.append(ArmedChanged(True))
+        self._say(Severity.INFO, "Armed")
+        self._detector.reset()
+        self._has_flown = False
+        self._landed_since_s = None
+        self._queue.reset_hold(self._pos, self._t_s)
+        if self._mode == modes.TAKEOFF:
+            self._launch_takeoff(self._config.takeoff_alt_m)
+        elif self._mode == modes.MISSION:
+            self._launch_mission(self._resume_index())
+        elif self._mode in (modes.LAND, modes.RTL):
+            self._set_mode(modes.LOITER)
+        return ACCEPTED
+
+    def disarm(self, force: bool = False) -> CommandOutcome:
+        """Disarm on the ground; in the air only with ``force`` (the vehicle falls)."""
+        if not self._armed:
+            return ACCEPTED
+        if not (force or self._on_ground):
+            return self._refuse("TEMPORARILY_REJECTED", "Disarm refused: in air")
+        self._disarm("forced" if force and not self._on_ground else "commanded")
+        return ACCEPTED
+
+    def takeoff(self, alt_m: float | None) -> CommandOutcome:
+        """Climb to ``alt_m`` above home (None or NaN: MIS_TAKEOFF_ALT), then hold (AUTO.LOITER)."""
+        height_m = self._config.takeoff_alt_m if alt_m is None or math.isnan(alt_m) else alt_m
+        if not _TAKEOFF_SPEC.accepts(height_m):
+            return self._refuse("DENIED", f"Takeoff refused: bad altitude {height_m:g} m")
+        if refused := self._launch_refusal("Takeoff"):
+            return refused
+        self._launch_takeoff(height_m)
+        return ACCEPTED
+
+    def land(self) -> CommandOutcome:
+        """Land where the vehicle is (AUTO.LAND)."""
+        return self.set_mode(*modes.LAND)
+
+    def return_to_launch(self) -> CommandOutcome:
+        """Climb to the return altitude, fly home, land (AUTO.RTL)."""
+        return self.set_mode(*modes.RTL)
+
+    def set_mode(self, main: int, sub: int) -> CommandOutcome:
+        """Switch flight mode (e.g. a DO_SET_MODE decoded by :func:`~.modes.decode_set_mode`)."""
+        mode = FlightMode(main, sub)
+        if mode not in modes.SUPPORTED_MODES:
+            return self._refuse("DENIED", f"Mode {mode.name} not supported")
+        if mode == self._mode:
+            return ACCEPTED
+        if self._ekf_failsafe and mode != modes.LAND:
+            return self._refuse("TEMPORARILY_REJECTED", "Mode refused: EKF failsafe, landing")
+        if mode == modes.MISSION and not self._mission.items:
+            return self._refuse("DENIED", "Mode refused: no mission")
+        if mode in (modes.LAND, modes.RTL) and (not self._armed or self._on_ground):
+            return self._refuse("TEMPORARILY_REJECTED", f"{mode.name} refused: not in air")
+        if mode == modes.RTL and self._home is None:
+            return self._refuse("TEMPORARILY_REJECTED", "RTL refused: no home position")
+        if not self._armed:
+            self._set_mode(mode)
+        elif mode == modes.TAKEOFF:
+            return self.takeoff(None)
+        elif mode == modes.MISSION:
+            if self._on_ground and (refused := self._launch_refusal("Mission")):
+                return refused
+            self._launch_mission(self._resume_index())
+        elif mode == modes.LAND:
+            self._enter_land()
+        elif mode == modes.RTL:
+            self._enter_rtl()
+        elif self._on_ground:
+            self._set_mode(mode)
+        else:
+            self._enter_hold(mode)
+        return ACCEPTED
+
+    def start_mission(self, first: int = 0) -> CommandOutcome:
+        """Fly the mission from item ``first``; arms first if disarmed (as PX4's MISSION_START)."""
+        if not self._mission.items:
+            return self._refuse("DENIED", "Mission refused: no mission")
+        if not 0 <= first < len(self._mission.items):
+            return self._refuse("DENIED", f"Mission refused: no item {first}")
+        if self._ekf_failsafe:
+            return self._refuse("TEMPORARILY_REJECTED", "Mission refused: EKF failsafe")
+        if not self._armed:
+            if self._prearm_reasons:
+                return self._prearm_denied()
+            self._mission.set_current(first)
+            self._set_mode(modes.MISSION)
+            return self.arm()
+        if self._on_ground and (refused := self._launch_refusal("Mission")):
+            return refused
+        self._launch_mission(first)
+        return ACCEPTED
+
+    def set_mission_current(self, seq: int) -> CommandOutcome:
+        """Make item ``seq`` current; a mission in flight continues from it."""
+        index = next((i for i, item in enumerate(self._mission.items) if item.seq == seq), None)
+        if index is None:
+            return self._refuse("DENIED", f"No mission item {seq}")
+        if self._armed and self._mode == modes.MISSION and self._mission.state == MissionState.ACTIVE:
+            self._launch_mission(index)
+        else:
+            self._mission.set_current(index)
+        return ACCEPTED
+
+    def reposition(self, lat_deg: float, lon_deg: float, alt_m: float) -> CommandOutcome:
+        """Fly to a point (lat/lon deg, alt m AMSL; NaN keeps the current value) and hold (AUTO.LOITER)."""
+        if self._home is None:
+            return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: no home position")
+        if not self._armed or self._on_ground:
+            return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: not in air")
+        if self._ekf_failsafe:
+            return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: EKF failsafe")
+        if (math.isfinite(lat_deg) and abs(lat_deg) > 90.0) or (
+            math.isfinite(lon_deg) and abs(lon_deg) > 180.0
+        ):
+            return self._refuse("DENIED", "Reposition refused: bad position")
+        stop = self._queue.brake(self._t_s, self._limits)
+        x, y, z = stop.end_ned
+        if math.isfinite(lat_deg) and math.isfinite(lon_deg):
+            x, y, _ = (float(c) for c in geodetic_to_ned(lat_deg, lon_deg, 0.0, *self._home))
+        if math.isfinite(alt_m):
+            z = -(alt_m - self._home[2])
+        self._queue.extend(maneuvers.goto(stop.end_ned, (x, y, z), stop.end_s, self._limits))
+        self._set_mode(modes.LOITER)
+        return ACCEPTED
+
+    def change_speed(self, speed_mps: float) -> CommandOutcome:
+        """Horizontal cruise speed (m/s) of legs planned from now on; -1 no change, -2 MPC_XY_CRUISE again."""
+        if speed_mps == -1.0:
+            return ACCEPTED
+        if speed_mps == -2.0:
+            self._speed_overrides.pop("speed_xy_mps", None)
+        elif _SPEED_SPEC.accepts(speed_mps):
+            self._speed_overrides["speed_xy_mps"] = float(speed_mps)
+        else:
+            return self._refuse("DENIED", f"Speed refused: {speed_mps:g} m/s out of range")
+        self._refresh_limits()
+        return ACCEPTED
+
+    # ---- internals -----------------------------------------------------------------------------
+
+    @property
+    def _on_ground(self) -> bool:
+        return self.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+
+    def _say(self, severity: Severity, text: str) -> None:
+        self._events.append(StatusText(severity, text))
+
+    @staticmethod
+    def _refuse(result: Result, reason: str) -> CommandOutcome:
+        return CommandOutcome(False, result, reason)
+
+    def _prearm_denied(self) -> CommandOutcome:
+        return CommandOutcome(False, "DENIED", "Arming denied: " + "; ".join(self._prearm_reasons))
+
+    def _launch_refusal(self, what: str) -> CommandOutcome | None:
+        """Why a launch from the ground (takeoff, mission start) is refused now, or None."""
+        if not self._armed:
+            return self._refuse("TEMPORARILY_REJECTED", f"{what} refused: not armed")
+        if not self._on_ground:
+            return self._refuse("TEMPORARILY_REJECTED", f"{what} refused: already in air")
+        if self._prearm_reasons:
+            return self._refuse("TEMPORARILY_REJECTED", f"{what} refused: {self._prearm_reasons[0]}")
+        return None
+
+    def _set_limits(self, limits: MotionLimits) -> None:
+        """A mission DO_CHANGE_SPEED was reached: its speeds stay in force."""
+        base = self._config.limits()
+        for name in ("speed_xy_mps", "speed_up_mps", "speed_down_mps"):
+            value = getattr(limits, name)
+            if value != getattr(base, name):
+                self._speed_overrides[name] = value
+            else:
+                self._speed_overrides.pop(name, None)
+        self._limits = limits
+
+    def _refresh_limits(self) -> None:
+        self._limits = dataclasses.replace(self._config.limits(), **self._speed_overrides)
+        if self._armed and self._mode == modes.MISSION:
+            self._mission.replan_rest(self._limits)
+
+    def _resume_index(self) -> int:
+        return 0 if self._mission.state == MissionState.COMPLETE else self._mission.current_index
+
+    def _set_mode(self, mode: FlightMode) -> None:
+        if mode == self._mode:
+            return
+        if self._mode == modes.MISSION:
+            self._mission.pause()
+        self._mode = mode
+        self._events.append(ModeChanged(int(mode.main), int(mode.sub), mode.custom_mode))
+
+    def _launch_takeoff(self, height_m: float) -> None:
+        self._queue.reset_hold(self._pos, self._t_s)
+        self._queue.extend(maneuvers.takeoff(self._pos, height_m, self._t_s, self._limits))
+        self._set_mode(modes.TAKEOFF)
+        self._say(Severity.INFO, f"Takeoff to {height_m:.1f} m")
+
+    def _launch_mission(self, index: int) -> None:
+        """Fly the mission from item ``index``: from the ground, or after braking in the air."""
+        on_ground = self._on_ground
+        if on_ground:
+            self._queue.reset_hold(self._pos, self._t_s)
+            start_ned, start_s = self._pos, self._t_s
+        else:
+            stop = self._queue.brake(self._t_s, self._limits)
+            start_ned, start_s = stop.end_ned, stop.end_s
+        self._set_mode(modes.MISSION)
+        self._mission.set_current(index)
+        self._mission.start(start_s, start_ned, on_ground, self._home or (0.0, 0.0, 0.0), self._limits)
+
+    def _enter_hold(self, mode: FlightMode) -> None:
+        self._queue.brake(self._t_s, self._limits)
+        self._set_mode(mode)
+
+    def _enter_land(self) -> None:
+        stop = self._queue.brake(self._t_s, self._limits)
+        self._queue.extend(maneuvers.land(stop.end_ned, stop.end_s, self._limits, self._config))
+        self._set_mode(modes.LAND)
+
+    def _enter_rtl(self) -> None:
+        stop = self._queue.brake(self._t_s, self._limits)
+        self._queue.extend(maneuvers.return_to_launch(stop.end_ned, stop.end_s, self._limits, self._config))
+        self._set_mode(modes.RTL)
+
+    def _disarm(self, why: str) -> None:
+        self._armed = False
+        self._mission.pause()
+        self._events.append(ArmedChanged(False))
+        self._say(Severity.INFO, f"Disarmed ({why})")
+        self._queue.reset_hold(self._pos, self._t_s)
+
+    def _check_failsafes(self, health: VehicleHealth) -> None:
+        """EKF or sensor loss in flight: land. GCS link loss in flight: NAV_DLL_ACT (default return)."""
+        flying = not self._detector.landed
+        ekf_bad = not (health.ekf_healthy and health.sensors_present)
+        if ekf_bad and flying and not self._ekf_failsafe:
+            self._ekf_failsafe = True
+            why = "sensors lost" if not health.sensors_present else "EKF unhealthy"
+            self._say(Severity.CRITICAL, f"Failsafe: {why}, landing")
+            if self._mode != modes.LAND:
+                self._enter_land()
+        elif not ekf_bad and self._ekf_failsafe:
+            self._ekf_failsafe = False
+            self._say(Severity.INFO, "Estimator healthy again")
+        if not health.gcs_link_ok and flying and not self._gcs_failsafe:
+            self._gcs_failsafe = True
+            self._datalink_lost()
+        elif health.gcs_link_ok and self._gcs_failsafe:
+            self._gcs_failsafe = False
+            self._say(Severity.INFO, "GCS link regained")
+
+    def _datalink_lost(self) -> None:
+        action = self._config.datalink_loss_action
+        if self._ekf_failsafe or action == DataLinkLossAction.DISABLED or self._mode == modes.LAND:
+            self._say(Severity.WARNING, "GCS link lost")
+        elif action == DataLinkLossAction.HOLD:
+            self._say(Severity.CRITICAL, "Failsafe: GCS link lost, holding")
+            self._enter_hold(modes.LOITER)
+        elif action == DataLinkLossAction.RETURN and self._home is not None:
+            self._say(Severity.CRITICAL, "Failsafe: GCS link lost, returning")
+            if self._mode != modes.RTL:
+                self._enter_rtl()
+        else:
+            self._say(Severity.CRITICAL, "Failsafe: GCS link lost, landing")
+            self._enter_land()
+
+    def _run_mode(self) -> None:
+        t_s = self._t_s
+        if self._mode == modes.TAKEOFF and t_s >= self._queue.last.end_s:
+            if self._detector.landed:
+                self._say(Severity.WARNING, "Takeoff failed: still on ground")
+                self._queue.reset_hold(self._pos, t_s)
+            else:
+                self._say(Severity.INFO, "Takeoff complete")
+            self._set_mode(modes.LOITER)
+        elif self._mode == modes.MISSION:
+            self._mission.update(t_s, self._pos, self._detector.landed)
+            if self._mission.state == MissionState.COMPLETE:
+                self._say(Severity.INFO, "Mission complete")
+                self._set_mode(modes.LOITER)
+
+    def _check_auto_disarm(self) -> None:
+        if not (self._has_flown and self._on_ground):
+            self._landed_since_s = None
+            return
+        if self._landed_since_s is None:
+            self._landed_since_s = self._t_s
+        delay_s = self._config.disarm_land_s
+        if delay_s >= 0.0 and self._t_s - self._landed_since_s >= delay_s:
+            self._disarm("landed")
