@@ -1,0 +1,138 @@
+"""Telemetry streams on simulated time, and the commands that change them.
+
+A :class:`StreamScheduler` holds, per MAVLink message id, a builder (returns the message, or None when
+there is nothing to say yet) and a rate on simulated time. ``tick(now_us)`` broadcasts every message
+that is due. It answers, through a :class:`CommandServer`:
+
+- MAV_CMD_SET_MESSAGE_INTERVAL (511): param1 message id, param2 interval µs (-1 off, 0 default rate);
+  a rate above ``max_rate_hz`` is capped. The rate applies to every link.
+- MAV_CMD_GET_MESSAGE_INTERVAL (510): answered with MESSAGE_INTERVAL (-1 off).
+- MAV_CMD_REQUEST_MESSAGE (512): param1 message id, sent once now (param7 = 2 broadcasts it, else it
+  goes to the requester's link).
+- MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES (520): param1 = 1 sends AUTOPILOT_VERSION the same way.
+
+A message id without a builder is DENIED; a builder with nothing to send yet is TEMPORARILY_REJECTED.
+Requested messages follow their COMMAND_ACK.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from autopilot.services.commands import CommandRequest, CommandResult, CommandServer
+from autopilot.services.links import LinkSet
+from flightkit.simclock import USEC_PER_S, RateSchedule
+from flightkit.transport import MavlinkUdp, mavlink
+
+MessageBuilder = Callable[[], mavlink.MAVLink_message | None]
+
+
+@dataclass
+class _Stream:
+    builder: MessageBuilder
+    default_rate_hz: float
+    schedule: RateSchedule
+
+
+class StreamScheduler:
+    """Message id -> (builder, default rate Hz on simulated time); see the module docstring."""
+
+    def __init__(self, links: LinkSet, max_rate_hz: float = 250.0) -> None:
+        self.max_rate_hz = max_rate_hz
+        self._links = links
+        self._streams: dict[int, _Stream] = {}
+        self._now_us = 0
+
+    def add(self, msg_id: int, builder: MessageBuilder, default_rate_hz: float = 0.0) -> None:
+        """Stream ``msg_id`` at ``default_rate_hz`` (0: only on request) from ``builder``."""
+        if msg_id in self._streams:
+            raise ValueError(f"message {msg_id} already has a builder")
+        if msg_id not in mavlink.mavlink_map:
+            raise ValueError(f"unknown MAVLink message id {msg_id}")
+        self._streams[msg_id] = _Stream(builder, default_rate_hz, RateSchedule(default_rate_hz, self._now_us))
+
+    def rate_hz(self, msg_id: int) -> float:
+        """Current rate of ``msg_id`` (Hz, simulated time); 0 if off or unknown."""
+        stream = self._streams.get(msg_id)
+        return stream.schedule.rate_hz if stream is not None else 0.0
+
+    def tick(self, now_us: int) -> None:
+        """Broadcast every stream due at simulated time ``now_us``."""
+        self._now_us = now_us
+        for stream in self._streams.values():
+            if stream.schedule.due(now_us):
+                msg = stream.builder()
+                if msg is not None:
+                    self._links.send(msg)
+
+    def set_interval(self, msg_id: int, interval_us: float) -> bool:
+        """Set the interval of ``msg_id`` (µs; -1 off, 0 default); False if unknown or invalid."""
+        stream = self._streams.get(msg_id)
+        if stream is None or math.isnan(interval_us) or interval_us < -1:
+            return False
+        if interval_us == -1:
+            rate_hz = 0.0
+        elif interval_us == 0:
+            rate_hz = stream.default_rate_hz
+        else:
+            rate_hz = min(USEC_PER_S / interval_us, self.max_rate_hz)
+        stream.schedule.set_rate(rate_hz, self._now_us)
+        return True
+
+    def send_now(self, msg_id: int, link: MavlinkUdp | None = None) -> CommandResult:
+        """Build ``msg_id`` now and send it once, to ``link`` or (None) to every link.
+
+        The message leaves on the next loop iteration, so the COMMAND_ACK of a request goes first.
+        """
+        stream = self._streams.get(msg_id)
+        if stream is None:
+            return CommandResult.denied()
+        msg = stream.builder()
+        if msg is None:
+            return CommandResult.temporarily_rejected()
+        loop = asyncio.get_running_loop()
+        if link is None:
+            loop.call_soon(self._links.send, msg)
+        else:
+            loop.call_soon(self._links.reply, link, msg)
+        return CommandResult.accepted()
+
+    def register_commands(self, commands: CommandServer) -> None:
+        """Handle SET/GET_MESSAGE_INTERVAL, REQUEST_MESSAGE and REQUEST_AUTOPILOT_CAPABILITIES."""
+        commands.register(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, self._on_set_interval)
+        commands.register(mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, self._on_get_interval)
+        commands.register(mavlink.MAV_CMD_REQUEST_MESSAGE, self._on_request_message)
+        commands.register(mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, self._on_request_capabilities)
+
+    @staticmethod
+    def _msg_id(value: float) -> int | None:
+        return int(value) if math.isfinite(value) and value >= 0 and float(value).is_integer() else None
+
+    def _on_set_interval(self, request: CommandRequest) -> CommandResult:
+        msg_id = self._msg_id(request.params[0])
+        if msg_id is None or not self.set_interval(msg_id, request.params[1]):
+            return CommandResult.denied()
+        return CommandResult.accepted()
+
+    def _on_get_interval(self, request: CommandRequest) -> CommandResult:
+        msg_id = self._msg_id(request.params[0])
+        if msg_id is None or msg_id not in self._streams:
+            return CommandResult.denied()
+        rate_hz = self.rate_hz(msg_id)
+        interval_us = round(USEC_PER_S / rate_hz) if rate_hz > 0 else -1
+        self._links.reply(request.link, mavlink.MAVLink_message_interval_message(msg_id, interval_us))
+        return CommandResult.accepted()
+
+    def _on_request_message(self, request: CommandRequest) -> CommandResult:
+        msg_id = self._msg_id(request.params[0])
+        if msg_id is None:
+            return CommandResult.denied()
+        return self.send_now(msg_id, None if request.params[6] == 2 else request.link)
+
+    def _on_request_capabilities(self, request: CommandRequest) -> CommandResult:
+        if request.params[0] != 1:
+            return CommandResult.accepted()  # "1: request autopilot version"; 0 asks for nothing
+        return self.send_now(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, request.link)

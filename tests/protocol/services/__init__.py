@@ -1,0 +1,1 @@
+"""Protocol conformance of autopilot.services: real sockets, a pymavlink ground station."""
