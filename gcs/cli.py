@@ -1,0 +1,200 @@
+"""The ``gcs`` command line: argument parsing and dispatch; everything it does goes through :mod:`gcs.client`.
+
+Exit status: 0 done, 1 the operation failed (no vehicle, refused, timeout, link lost), 2 bad flags,
+addresses or files, 130 interrupted (Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import math
+import sys
+from collections.abc import Awaitable, Callable, Sequence
+from datetime import datetime
+from pathlib import Path
+
+from flightkit.addresses import AddressError, parse_link
+from flightkit.cli import OneLineArgumentParser, setup_logging
+from gcs import actions
+from gcs.client import DEFAULT_URL, GcsError, Vehicle
+from gcs.fly_square import CTRL_TYPES, EXIT_INTERRUPTED, SquareOptions, fly_and_log
+from gcs.progress import Progress
+from gcs.report import ReportError, write_report
+from gcs.wpl import WplError, read_wpl
+
+PROG = "gcs"
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def link_string(text: str) -> str:
+    """argparse type: a ``udpin:``/``udpout:`` link string (a bare HOST:PORT means udpin)."""
+    try:
+        return str(parse_link(text, default_mode="udpin"))
+    except AddressError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def finite(text: str) -> float:
+    """argparse type: a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def positive(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    value = finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return value
+
+
+def build_parser() -> OneLineArgumentParser:
+    """The parser of every sub-command."""
+    parser = OneLineArgumentParser(prog=PROG, description="Ground station for the MAVLink SITL quadrotor.")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging on stderr")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def command(name: str, help_text: str, connects: bool = True) -> OneLineArgumentParser:
+        sub = commands.add_parser(name, help=help_text, description=help_text)
+        if connects:
+            sub.add_argument("--connect", type=link_string, default=DEFAULT_URL, help=f"link ({DEFAULT_URL})")
+            sub.add_argument("--wait", type=positive, default=10.0, help="wait for the vehicle, s (10)")
+        return sub
+
+    fly = command("fly-square", "fly the square mission, log it and compute its metrics", connects=False)
+    fly.add_argument("--connect", type=link_string, default=DEFAULT_URL, help=f"link ({DEFAULT_URL})")
+    fly.add_argument("--side", type=positive, default=10.0, help="side of the square, m (10)")
+    fly.add_argument("--alt", type=positive, default=5.0, help="altitude above home, m (5)")
+    fly.add_argument("--speed", type=positive, default=2.0, help="ground speed on the legs, m/s (2)")
+    fly.add_argument("--controller", choices=sorted(CTRL_TYPES), help="set CTRL_TYPE first (default: keep)")
+    fly.add_argument("--out", type=Path, help="output folder (runs/<time>)")
+    fly.add_argument("--timeout", type=positive, default=300.0, help="wall-clock limit of the flight, s")
+    fly.add_argument("--seed", type=int, help="the plant's seed, recorded in summary.json")
+
+    status = command("status", "show the vehicle's state")
+    status.add_argument("--watch", action="store_true", help="keep one line updated until Ctrl-C")
+
+    mission = command("mission", "mission upload / download / clear (QGC WPL 110 files)")
+    mission.add_argument("action", choices=["upload", "download", "clear"])
+    mission.add_argument("file", type=Path, nargs="?", help="WPL file (upload, download)")
+
+    param = command("param", "parameters: list, get NAME, set NAME VALUE")
+    param.add_argument("action", choices=["list", "get", "set"])
+    param.add_argument("name", nargs="?")
+    param.add_argument("value", nargs="?", type=finite)
+
+    command("arm", "arm (refused unless the pre-arm checks pass)")
+    disarm = command("disarm", "disarm")
+    disarm.add_argument("--force", action="store_true", help="also in flight")
+    takeoff = command("takeoff", "take off where the vehicle is")
+    takeoff.add_argument("--alt", type=positive, default=5.0, help="altitude above home, m (5)")
+    command("land", "land where the vehicle is")
+    command("rtl", "return to launch and land")
+
+    report = command("report", "compare finished runs (MPC vs PID vs the paper's claims)", connects=False)
+    report.add_argument("runs", type=Path, nargs="+", metavar="RUN_DIR")
+    report.add_argument("--out", type=Path, required=True, help="folder for report.md and the plots")
+    return parser
+
+
+def _check_positionals(parser: OneLineArgumentParser, args: argparse.Namespace) -> None:
+    """The argument counts argparse cannot express for ``mission`` and ``param``."""
+    needs = {
+        ("mission", "upload"): ("file",),
+        ("mission", "download"): ("file",),
+        ("mission", "clear"): (),
+        ("param", "list"): (),
+        ("param", "get"): ("name",),
+        ("param", "set"): ("name", "value"),
+    }
+    key = (args.command, getattr(args, "action", None))
+    if key not in needs:
+        return
+    optional = ("file",) if args.command == "mission" else ("name", "value")
+    for name in optional:
+        given = getattr(args, name) is not None
+        if given != (name in needs[key]):
+            verb = "needs" if not given else "takes no"
+            parser.error(f"{args.command} {args.action} {verb} {name.upper()}")
+
+
+def _everyday(args: argparse.Namespace) -> Callable[[Vehicle], Awaitable[None]]:
+    """The action of a connecting command."""
+    match args.command, getattr(args, "action", None):
+        case "status", _:
+            return lambda v: actions.status(v, args.watch)
+        case "mission", "upload":
+            items = read_wpl(args.file)  # a bad file fails before any traffic
+            return lambda v: actions.mission_upload(v, items, args.file)
+        case "mission", "download":
+            return lambda v: actions.mission_download(v, args.file)
+        case "mission", "clear":
+            return actions.mission_clear
+        case "param", "list":
+            return actions.param_list
+        case "param", "get":
+            return lambda v: actions.param_get(v, args.name)
+        case "param", "set":
+            return lambda v: actions.param_set(v, args.name, args.value)
+        case "arm", _:
+            return actions.arm
+        case "disarm", _:
+            return lambda v: actions.disarm(v, args.force)
+        case "takeoff", _:
+            return lambda v: actions.takeoff(v, args.alt)
+        case "land", _:
+            return actions.land
+        case _:
+            return actions.rtl
+
+
+async def _run_connected(args: argparse.Namespace, action: Callable[[Vehicle], Awaitable[None]]) -> None:
+    vehicle = await Vehicle.open(args.connect)
+    try:
+        await vehicle.wait_heartbeat(args.wait)
+        await action(vehicle)
+    finally:
+        await vehicle.close()
+
+
+def _fly_square(args: argparse.Namespace) -> int:
+    out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
+    flight = (args.side, args.alt, args.speed, args.controller)
+    opts = SquareOptions(args.connect, *flight, out, args.timeout, args.seed)
+    outcome = asyncio.run(fly_and_log(opts, Progress()))
+    if outcome.status != EXIT_OK:
+        print(f"{PROG} fly-square: error: {outcome.message}", file=sys.stderr)
+    return outcome.status
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one ``gcs`` command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _check_positionals(parser, args)
+    setup_logging(PROG, args.verbose)
+    prog = f"{PROG} {args.command}"
+    try:
+        if args.command == "fly-square":
+            return _fly_square(args)
+        if args.command == "report":
+            print(f"wrote {write_report(args.runs, args.out)}")
+            return EXIT_OK
+        action = _everyday(args)
+        asyncio.run(_run_connected(args, action))
+        return EXIT_OK
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return EXIT_OK if getattr(args, "watch", False) else EXIT_INTERRUPTED
+    except (AddressError, WplError, ReportError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except GcsError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED

@@ -1,0 +1,184 @@
+"""The link to one vehicle: identity, the GCS heartbeat, link-loss watch and message fan-out.
+
+A :class:`Connection` wraps one :class:`flightkit.transport.MavlinkUdp`. Every packet received goes to
+the listeners (logs), the newest message of each type from the vehicle is kept in :attr:`latest`, and
+:meth:`subscribe` queues chosen types for one waiter. Protocol timeouts and the heartbeat run on the
+wall clock: they are about the link, not about flight.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable, Iterable
+
+from flightkit.addresses import parse_link
+from flightkit.transport import MavlinkUdp, mavlink
+from gcs.client.errors import GcsTimeoutError, LinkLostError, NoVehicleError
+
+Listener = Callable[[mavlink.MAVLink_message], None]
+
+DEFAULT_URL = "udpin:0.0.0.0:14550"
+GCS_SYSTEM_ID = 255
+GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
+HEARTBEAT_PERIOD_S = 1.0
+_WATCH_PERIOD_S = 0.2
+_LINK_LOST = object()  # put into every subscription's queue when the vehicle's heartbeat stops
+
+
+class Subscription:
+    """Messages of the chosen types from the vehicle, queued in arrival order until :meth:`close`."""
+
+    def __init__(self, connection: Connection, types: frozenset[str]) -> None:
+        self.types = types
+        self._connection = connection
+        self._queue: asyncio.Queue[object] = asyncio.Queue()
+
+    def put(self, item: object) -> None:
+        """Queue a message (or the link-lost marker); called by the connection."""
+        self._queue.put_nowait(item)
+
+    async def get(self, timeout_s: float | None = None) -> mavlink.MAVLink_message:
+        """The next message; :class:`GcsTimeoutError` after ``timeout_s``, :class:`LinkLostError` on loss."""
+        if self._connection.link_lost and self._queue.empty():
+            raise LinkLostError(self._connection.link_lost_message())
+        try:
+            item = await asyncio.wait_for(self._queue.get(), timeout_s)
+        except TimeoutError:
+            raise GcsTimeoutError(f"no {'/'.join(sorted(self.types))} within {timeout_s:g} s") from None
+        if item is _LINK_LOST:
+            raise LinkLostError(self._connection.link_lost_message())
+        return item  # type: ignore[return-value]
+
+    def close(self) -> None:
+        """Stop queueing."""
+        self._connection.unsubscribe(self)
+
+    def __enter__(self) -> Subscription:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class Connection:
+    """One MAVLink link to one vehicle (the first non-GCS system whose HEARTBEAT is heard)."""
+
+    def __init__(self, link_timeout_s: float, listeners: Iterable[Listener] = ()) -> None:
+        self.link: MavlinkUdp  # bound by open()
+        self.link_timeout_s = link_timeout_s
+        self.vehicle_sysid: int | None = None
+        self.vehicle_compid: int = 1
+        self.latest: dict[str, mavlink.MAVLink_message] = {}
+        self.link_lost = False
+        self._listeners: list[Listener] = list(listeners)
+        self._subscriptions: set[Subscription] = set()
+        self._last_heartbeat_s = 0.0
+        self._vehicle_heard = asyncio.Event()
+        self._tasks: list[asyncio.Task[None]] = []
+
+    @classmethod
+    async def open(
+        cls, url: str = DEFAULT_URL, listeners: Iterable[Listener] = (), link_timeout_s: float = 5.0
+    ) -> Connection:
+        """Bind the link (``udpin:``/``udpout:`` string) and start the 1 Hz GCS heartbeat.
+
+        Raises :class:`flightkit.addresses.AddressError` for a malformed or unbindable address.
+        """
+        address = parse_link(url, default_mode="udpin")
+        connection = cls(link_timeout_s, listeners)
+        connection.link = await MavlinkUdp.open(
+            address, GCS_SYSTEM_ID, GCS_COMPONENT_ID, on_message=lambda msg, _link: connection._receive(msg)
+        )
+        connection._tasks = [
+            asyncio.create_task(connection._heartbeat_loop()),
+            asyncio.create_task(connection._watch_loop()),
+        ]
+        return connection
+
+    @property
+    def url(self) -> str:
+        """The link string this connection was opened with."""
+        return str(self.link.address)
+
+    @property
+    def mav(self) -> mavlink.MAVLink:
+        """pymavlink encoder: ``connection.mav.command_long_send(...)`` sends to the vehicle."""
+        return self.link.mav
+
+    @property
+    def target(self) -> tuple[int, int]:
+        """(system, component) of the vehicle, for ``target_system`` / ``target_component``."""
+        return (self.vehicle_sysid or 1, self.vehicle_compid)
+
+    def add_listener(self, listener: Listener) -> None:
+        """Call ``listener(msg)`` for every packet received from now on, from any system."""
+        self._listeners.append(listener)
+
+    def subscribe(self, *types: str) -> Subscription:
+        """Queue the vehicle's messages of ``types`` (MAVLink names) from now on."""
+        subscription = Subscription(self, frozenset(types))
+        self._subscriptions.add(subscription)
+        return subscription
+
+    def unsubscribe(self, subscription: Subscription) -> None:
+        """Stop queueing for ``subscription``."""
+        self._subscriptions.discard(subscription)
+
+    async def wait_vehicle(self, timeout_s: float | None) -> mavlink.MAVLink_message:
+        """The vehicle's first HEARTBEAT; :class:`NoVehicleError` after ``timeout_s`` (None: no limit)."""
+        try:
+            await asyncio.wait_for(self._vehicle_heard.wait(), timeout_s)
+        except TimeoutError:
+            raise NoVehicleError(f"no vehicle heard on {self.url} within {timeout_s:g} s") from None
+        return self.latest["HEARTBEAT"]
+
+    def link_lost_message(self) -> str:
+        """The one-line explanation of a lost link."""
+        return f"link lost: no heartbeat from system {self.vehicle_sysid} for {self.link_timeout_s:g} s"
+
+    async def close(self) -> None:
+        """Stop the heartbeat and the watch, and close the socket."""
+        for task in self._tasks:
+            task.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+        self._tasks = []
+        self.link.close()
+
+    def _receive(self, msg: mavlink.MAVLink_message) -> None:
+        for listener in self._listeners:
+            listener(msg)
+        msg_type = msg.get_type()
+        sysid = msg.get_srcSystem()
+        if self.vehicle_sysid is None:
+            if msg_type != "HEARTBEAT" or msg.type == mavlink.MAV_TYPE_GCS:
+                return
+            self.vehicle_sysid, self.vehicle_compid = sysid, msg.get_srcComponent()
+            self._vehicle_heard.set()
+        elif sysid != self.vehicle_sysid:
+            return
+        if msg_type == "HEARTBEAT":
+            if msg.get_srcComponent() != self.vehicle_compid:
+                return
+            self._last_heartbeat_s = time.monotonic()
+            self.link_lost = False
+        self.latest[msg_type] = msg
+        for subscription in self._subscriptions:
+            if msg_type in subscription.types:
+                subscription.put(msg)
+
+    async def _heartbeat_loop(self) -> None:
+        while True:
+            self.mav.heartbeat_send(
+                mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
+            )
+            await asyncio.sleep(HEARTBEAT_PERIOD_S)
+
+    async def _watch_loop(self) -> None:
+        while True:
+            await asyncio.sleep(_WATCH_PERIOD_S)
+            silent_s = time.monotonic() - self._last_heartbeat_s
+            if self.vehicle_sysid is not None and not self.link_lost and silent_s > self.link_timeout_s:
+                self.link_lost = True
+                for subscription in self._subscriptions:
+                    subscription.put(_LINK_LOST)

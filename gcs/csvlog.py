@@ -1,0 +1,253 @@
+"""``telemetry.csv``: one time series on simulated time, resampled at a fixed rate (zero-order hold).
+
+Truth comes from the relayed HIL_STATE_QUATERNION (position from lat/lon/alt around HOME_POSITION),
+the estimate from LOCAL_POSITION_NED + ATTITUDE, the reference from POSITION_TARGET_LOCAL_NED, the
+controller output from ATTITUDE_TARGET, the motors from SERVO_OUTPUT_RAW, and armed / mode / mission
+item / landed state / flight phase from HEARTBEAT, MISSION_CURRENT and EXTENDED_SYS_STATE.
+
+The clock is the newest ``time_usec`` (HIL_STATE_QUATERNION) or ``time_boot_ms`` (the autopilot's
+messages) seen; both count simulated time from the start of the simulation. Each row holds the latest
+value of every column at its tick.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from flightkit.frames import euler_from_quat, geodetic_to_ned
+from flightkit.transport import mavlink
+from gcs.client.errors import enum_name
+from gcs.client.modes import FlightMode
+
+AXES = ("n", "e", "d")
+STATE_COLUMNS = (
+    *(f"{{}}_{a}_m" for a in AXES),
+    *(f"{{}}_v{a}_mps" for a in AXES),
+    "{}_roll_rad",
+    "{}_pitch_rad",
+    "{}_yaw_rad",
+    "{}_p_radps",
+    "{}_q_radps",
+    "{}_r_radps",
+)
+TEXT_COLUMNS = ("landed_state", "mode", "phase")
+COLUMNS = (
+    "time_s",
+    *(c.format("truth") for c in STATE_COLUMNS),
+    *(c.format("est") for c in STATE_COLUMNS),
+    *(f"ref_{a}_m" for a in AXES),
+    *(f"ref_v{a}_mps" for a in AXES),
+    "ref_yaw_rad",
+    "sp_p_radps",
+    "sp_q_radps",
+    "sp_r_radps",
+    "sp_thrust_norm",
+    *(f"motor{i}_pwm_us" for i in range(1, 5)),
+    "armed",
+    "mission_seq",
+    *TEXT_COLUMNS,
+)
+DEFAULT_RATE_HZ = 20.0
+MAX_GAP_US = 5_000_000  # a longer forward jump of the clock (a restart) is not filled with rows
+FLUSH_PERIOD_S = 1.0
+_NAN = math.nan
+
+
+class TelemetryCsv:
+    """A message listener that writes ``telemetry.csv`` as the flight goes.
+
+    ``phases`` names the flight phase of each mission item (e.g. ``takeoff``, ``leg1``, ``land``);
+    before the first arming the phase is ``ground``, after a disarm ``landed``.
+    """
+
+    def __init__(self, path: Path, phases: Sequence[str] = (), rate_hz: float = DEFAULT_RATE_HZ) -> None:
+        self.path = path
+        self.phases = list(phases)
+        self.rows = 0
+        self._period_us = round(1e6 / rate_hz)
+        self._values: dict[str, object] = dict.fromkeys(COLUMNS, _NAN)
+        self._values.update(armed=0, mission_seq=-1, landed_state="", mode="", phase="ground")
+        self._home: tuple[float, float, float] | None = None
+        self._sysid: int | None = None
+        self._was_armed = False
+        self._now_us: int | None = None
+        self._next_tick_us = 0
+        self._file = open(path, "w", newline="")
+        self._csv = csv.writer(self._file)
+        self._csv.writerow(COLUMNS)
+        self._last_flush_s = time.monotonic()
+        self._handlers = {
+            "HIL_STATE_QUATERNION": self._on_truth,
+            "LOCAL_POSITION_NED": self._on_local_position,
+            "ATTITUDE": self._on_attitude,
+            "POSITION_TARGET_LOCAL_NED": self._on_reference,
+            "ATTITUDE_TARGET": self._on_attitude_target,
+            "SERVO_OUTPUT_RAW": self._on_servo,
+            "HEARTBEAT": self._on_heartbeat,
+            "MISSION_CURRENT": self._on_mission_current,
+            "EXTENDED_SYS_STATE": self._on_extended_sys_state,
+            "HOME_POSITION": self._on_home,
+        }
+
+    def write(self, msg: mavlink.MAVLink_message) -> None:
+        """Take one received message (messages of other systems than the first vehicle's are ignored)."""
+        handler = self._handlers.get(msg.get_type())
+        if handler is None or self._file.closed:
+            return
+        if self._sysid is None and msg.get_type() == "HEARTBEAT" and msg.type != mavlink.MAV_TYPE_GCS:
+            self._sysid = msg.get_srcSystem()
+        if self._sysid is not None and msg.get_srcSystem() != self._sysid:
+            return
+        handler(msg)
+
+    def close(self) -> None:
+        """Flush and close."""
+        self._file.close()
+
+    def _advance(self, time_us: int) -> None:
+        """Emit every tick before ``time_us`` with the values held so far."""
+        if self._now_us is None or time_us - self._now_us > MAX_GAP_US:
+            self._next_tick_us = -(-time_us // self._period_us) * self._period_us
+        if self._now_us is not None and time_us <= self._now_us:
+            return
+        self._now_us = time_us
+        values = self._values
+        while self._next_tick_us < time_us:
+            values["time_s"] = self._next_tick_us / 1e6
+            self._csv.writerow([_format(values[c]) for c in COLUMNS])
+            self.rows += 1
+            self._next_tick_us += self._period_us
+        now_s = time.monotonic()
+        if now_s - self._last_flush_s >= FLUSH_PERIOD_S:
+            self._file.flush()
+            self._last_flush_s = now_s
+
+    def _set_state(self, prefix: str, values: Sequence[float], first: int) -> None:
+        for name, value in zip(STATE_COLUMNS[first:], values, strict=False):
+            self._values[name.format(prefix)] = value
+
+    def _on_truth(self, msg: mavlink.MAVLink_message) -> None:
+        self._advance(msg.time_usec)
+        if self._home is not None:
+            pos = geodetic_to_ned(msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1e3, *self._home)
+            self._set_state("truth", (float(pos[0]), float(pos[1]), float(pos[2])), 0)
+        roll, pitch, yaw = euler_from_quat(msg.attitude_quaternion)
+        state = (msg.vx / 100, msg.vy / 100, msg.vz / 100, roll, pitch, yaw)
+        self._set_state("truth", (*state, msg.rollspeed, msg.pitchspeed, msg.yawspeed), 3)
+
+    def _on_local_position(self, msg: mavlink.MAVLink_message) -> None:
+        self._advance(msg.time_boot_ms * 1000)
+        self._set_state("est", (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz), 0)
+
+    def _on_attitude(self, msg: mavlink.MAVLink_message) -> None:
+        self._advance(msg.time_boot_ms * 1000)
+        angles = (msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
+        self._set_state("est", angles, 6)
+
+    def _on_reference(self, msg: mavlink.MAVLink_message) -> None:
+        self._advance(msg.time_boot_ms * 1000)
+        mask = msg.type_mask
+        fields = (("ref_n_m", msg.x), ("ref_e_m", msg.y), ("ref_d_m", msg.z))
+        fields += (("ref_vn_mps", msg.vx), ("ref_ve_mps", msg.vy), ("ref_vd_mps", msg.vz))
+        for bit, (name, value) in enumerate(fields):
+            self._values[name] = _NAN if mask & (1 << bit) else value
+        yaw_ignored = mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+        self._values["ref_yaw_rad"] = _NAN if yaw_ignored else msg.yaw
+
+    def _on_attitude_target(self, msg: mavlink.MAVLink_message) -> None:
+        self._advance(msg.time_boot_ms * 1000)
+        mask = msg.type_mask
+        rates = (("sp_p_radps", msg.body_roll_rate), ("sp_q_radps", msg.body_pitch_rate))
+        for bit, (name, value) in enumerate((*rates, ("sp_r_radps", msg.body_yaw_rate))):
+            self._values[name] = _NAN if mask & (1 << bit) else value
+        thrust_ignored = mask & mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+        self._values["sp_thrust_norm"] = _NAN if thrust_ignored else msg.thrust
+
+    def _on_servo(self, msg: mavlink.MAVLink_message) -> None:
+        for i in range(1, 5):
+            self._values[f"motor{i}_pwm_us"] = getattr(msg, f"servo{i}_raw")
+
+    def _on_heartbeat(self, msg: mavlink.MAVLink_message) -> None:
+        if msg.type == mavlink.MAV_TYPE_GCS:
+            return
+        armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        self._was_armed |= armed
+        self._values["armed"] = int(armed)
+        self._values["mode"] = str(FlightMode.from_custom_mode(msg.custom_mode))
+        self._update_phase()
+
+    def _on_mission_current(self, msg: mavlink.MAVLink_message) -> None:
+        self._values["mission_seq"] = msg.seq
+        self._update_phase()
+
+    def _on_extended_sys_state(self, msg: mavlink.MAVLink_message) -> None:
+        name = enum_name("MAV_LANDED_STATE", msg.landed_state)
+        self._values["landed_state"] = name.removeprefix("MAV_LANDED_STATE_")
+
+    def _on_home(self, msg: mavlink.MAVLink_message) -> None:
+        self._home = (msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)
+
+    def _update_phase(self) -> None:
+        seq = int(self._values["mission_seq"])  # type: ignore[call-overload]
+        if not self._values["armed"]:
+            phase = "landed" if self._was_armed else "ground"
+        elif 0 <= seq < len(self.phases):
+            phase = self.phases[seq]
+        else:
+            phase = "flight"
+        self._values["phase"] = phase
+
+
+def _format(value: object) -> str:
+    if isinstance(value, float):
+        return "nan" if value != value else f"{value:.6g}"
+    return str(value)
+
+
+@dataclass
+class FlightLog:
+    """A ``telemetry.csv`` read back: numeric columns as float arrays, text columns as str arrays."""
+
+    columns: dict[str, np.ndarray]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    def __len__(self) -> int:
+        return len(self.columns["time_s"])
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """Simulated time of each row (s)."""
+        return self.columns["time_s"]
+
+    def truth_pos(self) -> np.ndarray:
+        """True position, (n, 3) NED (m)."""
+        return np.column_stack([self[f"truth_{a}_m"] for a in AXES])
+
+    def est_pos(self) -> np.ndarray:
+        """Estimated position, (n, 3) NED (m)."""
+        return np.column_stack([self[f"est_{a}_m"] for a in AXES])
+
+
+def read_flight_csv(path: Path) -> FlightLog:
+    """Read a ``telemetry.csv``; unknown columns are kept, missing ones are NaN / empty."""
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        rows = list(reader)
+    data = list(zip(*rows, strict=True)) if rows else [() for _ in header]
+    columns: dict[str, np.ndarray] = {}
+    for name, values in zip(header, data, strict=True):
+        columns[name] = np.array(values, dtype=str if name in TEXT_COLUMNS else float)
+    for name in COLUMNS:
+        if name not in columns:
+            columns[name] = np.full(len(rows), "") if name in TEXT_COLUMNS else np.full(len(rows), np.nan)
+    return FlightLog(columns)

@@ -1,0 +1,93 @@
+"""Following a mission flight from the vehicle's messages: stage, phase, item, armed and landed state."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from flightkit.transport import mavlink
+from gcs.client import MissionItem
+from gcs.client.errors import enum_name
+from gcs.client.telemetry import from_heartbeat, landed_state_name
+from gcs.metrics import cross_track_m, square_corners_ne
+from gcs.square import PHASES
+
+
+class FlightMonitor:
+    """Follows the flight from the vehicle's messages: stage, phase, item, armed and landed state."""
+
+    def __init__(self, items: list[MissionItem], side_m: float) -> None:
+        self.items = items
+        self.corners_ne = square_corners_ne(side_m)
+        self.stage = "waiting for the vehicle"
+        self.armed = False
+        self.armed_seen = False
+        self.disarmed_at_s: float | None = None
+        self.current_seq = 0
+        self.mission_state = 0
+        self.reached: set[int] = set()
+        self.landed_state = ""
+        self.mode = ""
+        self.last_warning: str | None = None
+
+    @property
+    def last_seq(self) -> int:
+        """Index of the final (land) item."""
+        return len(self.items) - 1
+
+    @property
+    def mission_done(self) -> bool:
+        """The land item was reached, the mission reported complete, or the vehicle disarmed on it."""
+        on_last = self.current_seq == self.last_seq and self.disarmed_at_s is not None
+        complete = self.mission_state == mavlink.MISSION_STATE_COMPLETE
+        return self.armed_seen and (self.last_seq in self.reached or complete or on_last)
+
+    @property
+    def phase(self) -> str:
+        """ground / takeoff / leg1…leg4 / land / landed."""
+        if not self.armed:
+            return "landed" if self.armed_seen else "ground"
+        return PHASES[self.current_seq] if 0 <= self.current_seq < len(PHASES) else "flight"
+
+    def on_message(self, msg: mavlink.MAVLink_message) -> str | None:
+        """Take one message; returns a line worth showing the user, if any."""
+        msg_type = msg.get_type()
+        if msg_type == "HEARTBEAT":
+            status = from_heartbeat(msg)
+            self.mode = str(status.mode)
+            if status.armed:
+                self.armed_seen = True
+                self.disarmed_at_s = None
+            elif self.armed:
+                self.disarmed_at_s = time.monotonic()
+            self.armed = status.armed
+        elif msg_type == "MISSION_CURRENT":
+            self.current_seq, self.mission_state = msg.seq, msg.mission_state
+        elif msg_type == "MISSION_ITEM_REACHED":
+            if self.armed_seen and msg.seq not in self.reached and msg.seq < len(self.items):
+                self.reached.add(msg.seq)
+                what = enum_name("MAV_CMD", self.items[msg.seq].command).removeprefix("MAV_CMD_")
+                return f"reached item {msg.seq + 1}/{len(self.items)} ({what})"
+        elif msg_type == "EXTENDED_SYS_STATE":
+            self.landed_state = landed_state_name(msg)
+        elif msg_type == "STATUSTEXT":
+            severity = enum_name("MAV_SEVERITY", msg.severity).removeprefix("MAV_SEVERITY_").lower()
+            if msg.severity <= mavlink.MAV_SEVERITY_WARNING:
+                self.last_warning = msg.text
+            return f"vehicle {severity}: {msg.text}"
+        return None
+
+    def status_line(self, latest: dict[str, mavlink.MAVLink_message]) -> str:
+        """``phase  wp i/N  xte … m  alt … m  speed … m/s  mode`` from the newest estimate."""
+        position = latest.get("LOCAL_POSITION_NED")
+        parts = [f"{self.phase:<7}", f"wp {self.current_seq + 1}/{len(self.items)}"]
+        if position is None:
+            parts.append("no position yet")
+        else:
+            xte = float(cross_track_m(np.array([[position.x, position.y]]), self.corners_ne)[0])
+            speed = math.hypot(position.vx, position.vy)
+            parts += [f"xte {xte:5.2f} m", f"alt {-position.z:5.2f} m", f"speed {speed:4.2f} m/s"]
+            parts.append(f"t {position.time_boot_ms / 1e3:6.1f} s")
+        return "  ".join([*parts, self.mode, self.landed_state.lower()])

@@ -1,0 +1,188 @@
+"""The paper's Figures 2–7 from flight logs, one PNG each; several runs (MPC, PID) are overlaid.
+
+Figures are drawn on :class:`matplotlib.figure.Figure` with the Agg canvas: no display, no pyplot
+state. Time is seconds of simulated time since arming, angles and rates in degrees.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from gcs.csvlog import FlightLog
+from gcs.metrics import square_corners_ne
+
+COLORS = {"mpc": "tab:blue", "pid": "tab:orange"}
+OTHER_COLORS = ("tab:green", "tab:red", "tab:purple", "tab:brown")
+REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.0}
+MARGIN_S = 1.0
+
+
+@dataclass(frozen=True)
+class Run:
+    """One flight to draw: a legend label, its log and the square it flew."""
+
+    label: str
+    log: FlightLog
+    side_m: float
+    alt_m: float
+
+
+def color_of(index: int, label: str) -> str:
+    """MPC blue, PID orange, others from a fixed cycle."""
+    return COLORS.get(label.split()[0].lower(), OTHER_COLORS[index % len(OTHER_COLORS)])
+
+
+def flight_window(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
+    """(row mask, time since arming in s): from 1 s before arming to 1 s after the disarm."""
+    t = log.time_s
+    armed = np.nonzero(log["armed"] == 1)[0]
+    if armed.size == 0:
+        return np.ones(len(log), dtype=bool), t - (t[0] if len(t) else 0.0)
+    t_arm, t_disarm = t[armed[0]], t[armed[-1]]
+    return (t >= t_arm - MARGIN_S) & (t <= t_disarm + MARGIN_S), t - t_arm
+
+
+def _reference_line(ax: Axes, t: np.ndarray, values: np.ndarray, k: int, runs: Sequence[Run]) -> None:
+    """A run's reference: black dashed for a single run, dashed in the run's colour when overlaid."""
+    if not np.isfinite(values).any():
+        return
+    if len(runs) == 1:
+        ax.plot(t, values, label="reference", **REFERENCE_STYLE)
+    else:
+        color = color_of(k, runs[k].label)
+        ax.plot(t, values, color=color, linestyle="--", linewidth=1.0, label=f"{runs[k].label} reference")
+
+
+def _stacked(
+    runs: Sequence[Run],
+    title: str,
+    rows: Sequence[tuple[str, str, float]],
+    references: Sequence[str] = (),
+) -> Figure:
+    """One subplot per (column, y label, scale) with every run overlaid, and each run's reference."""
+    fig = Figure(figsize=(9, 2.1 * len(rows) + 0.8), layout="constrained")
+    axes = fig.subplots(len(rows), 1, sharex=True, squeeze=False)[:, 0]
+    for k, run in enumerate(runs):
+        mask, t = flight_window(run.log)
+        for i, (ax, (column, _, scale)) in enumerate(zip(axes, rows, strict=True)):
+            ax.plot(t[mask], run.log[column][mask] * scale, color=color_of(k, run.label), label=run.label)
+            if references:
+                _reference_line(ax, t[mask], run.log[references[i]][mask] * scale, k, runs)
+    for ax, (_, ylabel, _) in zip(axes, rows, strict=True):
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="upper right", ncols=4, fontsize="small")
+    axes[-1].set_xlabel("time since arming (s)")
+    fig.suptitle(title)
+    return fig
+
+
+DEG = float(np.degrees(1.0))
+
+
+def controller_inputs(runs: Sequence[Run]) -> Figure:
+    """Figure 2: the controller's output to the inner loop, collective thrust and body-rate setpoints."""
+    rows = [
+        ("sp_thrust_norm", "thrust (0–1)", 1.0),
+        ("sp_p_radps", "roll rate sp (°/s)", DEG),
+        ("sp_q_radps", "pitch rate sp (°/s)", DEG),
+        ("sp_r_radps", "yaw rate sp (°/s)", DEG),
+    ]
+    return _stacked(runs, "Controller inputs: thrust and body-rate setpoints", rows)
+
+
+def body_rates(runs: Sequence[Run]) -> Figure:
+    """Figure 3: true rotational velocities (body FRD)."""
+    rows = [
+        ("truth_p_radps", "roll rate p (°/s)", DEG),
+        ("truth_q_radps", "pitch rate q (°/s)", DEG),
+        ("truth_r_radps", "yaw rate r (°/s)", DEG),
+    ]
+    return _stacked(runs, "Rotational velocities (truth, body FRD)", rows)
+
+
+def velocities(runs: Sequence[Run]) -> Figure:
+    """Figure 4: true translational velocities (NED) against the reference."""
+    rows = [
+        ("truth_vn_mps", "north v (m/s)", 1.0),
+        ("truth_ve_mps", "east v (m/s)", 1.0),
+        ("truth_vd_mps", "down v (m/s)", 1.0),
+    ]
+    refs = ["ref_vn_mps", "ref_ve_mps", "ref_vd_mps"]
+    return _stacked(runs, "Translational velocities (truth, NED)", rows, refs)
+
+
+def euler_angles(runs: Sequence[Run]) -> Figure:
+    """Figure 5: true Euler angles (Z-Y-X)."""
+    rows = [
+        ("truth_roll_rad", "roll (°)", DEG),
+        ("truth_pitch_rad", "pitch (°)", DEG),
+        ("truth_yaw_rad", "yaw (°)", DEG),
+    ]
+    return _stacked(runs, "Euler angles (truth)", rows)
+
+
+def altitude(runs: Sequence[Run]) -> Figure:
+    """Figure 6: true altitude above home against the reference and the takeoff target (±5 % band)."""
+    fig = Figure(figsize=(9, 4.2), layout="constrained")
+    ax = fig.subplots()
+    for k, run in enumerate(runs):
+        mask, t = flight_window(run.log)
+        ax.plot(t[mask], -run.log["truth_d_m"][mask], color=color_of(k, run.label), label=run.label)
+        _reference_line(ax, t[mask], -run.log["ref_d_m"][mask], k, runs)
+    if runs:
+        alt_m = runs[0].alt_m
+        ax.axhspan(0.95 * alt_m, 1.05 * alt_m, color="gray", alpha=0.15, label="target ±5 %")
+    ax.set_xlabel("time since arming (s)")
+    ax.set_ylabel("altitude above home (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower center", ncols=4, fontsize="small")
+    ax.set_title("Altitude (truth)")
+    return fig
+
+
+def path(runs: Sequence[Run]) -> Figure:
+    """Figure 7: the horizontal path (truth) over the square reference, north up, east right."""
+    fig = Figure(figsize=(6.4, 6.4), layout="constrained")
+    ax = fig.subplots()
+    if runs:
+        corners = square_corners_ne(runs[0].side_m)
+        ax.plot(corners[:, 1], corners[:, 0], label="reference square", zorder=3, **REFERENCE_STYLE)
+        ax.plot([0.0], [0.0], marker="s", color="black", linestyle="none", label="home")
+    for k, run in enumerate(runs):
+        mask, _ = flight_window(run.log)
+        north, east = run.log["truth_n_m"][mask], run.log["truth_e_m"][mask]
+        ax.plot(east, north, color=color_of(k, run.label), label=run.label)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="center", fontsize="small")
+    ax.set_title("Path over the square (truth)")
+    return fig
+
+
+FIGURES: dict[str, Callable[[Sequence[Run]], Figure]] = {
+    "fig2_controller_inputs.png": controller_inputs,
+    "fig3_body_rates.png": body_rates,
+    "fig4_velocities.png": velocities,
+    "fig5_euler_angles.png": euler_angles,
+    "fig6_altitude.png": altitude,
+    "fig7_path.png": path,
+}
+
+
+def write_figures(runs: Sequence[Run], out_dir: Path, dpi: int = 110) -> list[Path]:
+    """Draw every figure into ``out_dir``; returns the files written."""
+    written = []
+    for name, draw in FIGURES.items():
+        target = out_dir / name
+        draw(runs).savefig(target, dpi=dpi)
+        written.append(target)
+    return written

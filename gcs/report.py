@@ -1,0 +1,154 @@
+"""``gcs report``: compare finished runs (MPC against PID, and both against the paper's claims).
+
+Each run folder holds the ``summary.json`` and ``telemetry.csv`` that ``gcs fly-square`` wrote. The
+report folder gets the overlaid Figures 2–7 and ``report.md`` with the tables.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from gcs.csvlog import read_flight_csv
+from gcs.plots import FIGURES, Run, write_figures
+from gcs.summary import read_summary
+
+RISE_CLAIM_S = 4.0
+SETTLE_CLAIM_S = 5.0
+METRIC_ROWS: tuple[tuple[str, str], ...] = (
+    ("takeoff_rise_time_s", "takeoff rise time to 95 % (s)"),
+    ("takeoff_overshoot_pct", "takeoff overshoot (%)"),
+    ("takeoff_settling_time_2pct_s", "takeoff settling time ±2 % (s)"),
+    ("takeoff_settling_time_5pct_s", "takeoff settling time ±5 % (s)"),
+    ("cross_track_straight_rmse_m", "cross-track RMSE, straight legs (m)"),
+    ("cross_track_straight_max_m", "cross-track max, straight legs (m)"),
+    ("cross_track_full_rmse_m", "cross-track RMSE, full path (m)"),
+    ("cross_track_full_max_m", "cross-track max, full path (m)"),
+    ("alt_legs_rmse_m", "altitude RMSE on the legs (m)"),
+    ("ekf_pos_rmse_m", "EKF position error RMSE (m)"),
+    ("ekf_att_rmse_deg", "EKF attitude error RMSE (°)"),
+    ("est_cross_track_straight_rmse_m", "cross-track RMSE, straight legs, on the estimate (m)"),
+    ("est_cross_track_straight_max_m", "cross-track max, straight legs, on the estimate (m)"),
+)
+
+
+class ReportError(ValueError):
+    """A run folder that cannot be reported on; the message names it."""
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One run folder read back."""
+
+    folder: Path
+    label: str
+    summary: dict[str, Any]
+    run: Run
+
+    @property
+    def metrics(self) -> dict[str, float | None]:
+        """The flight's metrics from its summary."""
+        return self.summary.get("metrics", {})
+
+
+def load_runs(folders: Sequence[Path]) -> list[RunRecord]:
+    """Read each folder; labels are the controller names, made unique with the folder name if needed."""
+    summaries = []
+    for folder in folders:
+        for name in ("summary.json", "telemetry.csv"):
+            if not (folder / name).is_file():
+                raise ReportError(f"{folder}: no {name} (not a fly-square run folder)")
+        summaries.append((folder, read_summary(folder / "summary.json")))
+    names = [str(summary.get("controller") or folder.name).upper() for folder, summary in summaries]
+    records = []
+    for (folder, summary), name in zip(summaries, names, strict=True):
+        label = f"{name} ({folder.name})" if names.count(name) > 1 else name
+        square = summary["square"]
+        run = Run(label, read_flight_csv(folder / "telemetry.csv"), square["side_m"], square["alt_m"])
+        records.append(RunRecord(folder, label, summary, run))
+    return records
+
+
+def _number(value: float | None, digits: int = 2) -> str:
+    return "–" if value is None else f"{value:.{digits}f}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return lines + ["| " + " | ".join(row) + " |" for row in rows]
+
+
+def _by_controller(records: Sequence[RunRecord], name: str) -> RunRecord | None:
+    found = [r for r in records if str(r.summary.get("controller", "")).lower() == name]
+    return found[0] if found else None
+
+
+def claims(records: Sequence[RunRecord]) -> list[list[str]]:
+    """Rows ``claim | per-run value | verdict`` for the paper's claims."""
+
+    def per_run(key: str, limit: float) -> tuple[list[str], str]:
+        values = [r.metrics.get(key) for r in records]
+        cells = [f"{_number(v)} s {'✓' if v is not None and v <= limit else '✗'}" for v in values]
+        held = all(v is not None and v <= limit for v in values)
+        return cells, "holds" if held else "does not hold for every run"
+
+    rows = []
+    cells, verdict = per_run("takeoff_rise_time_s", RISE_CLAIM_S)
+    rows.append([f"altitude reached within {RISE_CLAIM_S:g} s (rise time to 95 %)", *cells, verdict])
+    cells, verdict = per_run("takeoff_settling_time_2pct_s", SETTLE_CLAIM_S)
+    rows.append([f"stable by {SETTLE_CLAIM_S:g} s (settling into ±2 %)", *cells, verdict])
+    mpc, pid = _by_controller(records, "mpc"), _by_controller(records, "pid")
+    for key, what in (("cross_track_straight_rmse_m", "cross-track"), ("alt_legs_rmse_m", "altitude")):
+        cells = [f"{_number(r.metrics.get(key), 3)} m" for r in records]
+        claim = f"MPC has lower steady-state {what} error than PID (RMSE on the legs)"
+        rows.append([claim, *cells, _compare(mpc, pid, key)])
+    return rows
+
+
+def _compare(mpc: RunRecord | None, pid: RunRecord | None, key: str) -> str:
+    if mpc is None or pid is None:
+        return "needs an MPC and a PID run"
+    a, b = mpc.metrics.get(key), pid.metrics.get(key)
+    if a is None or b is None:
+        return "no data"
+    return f"holds ({a / b:.0%} of PID)" if a < b else f"does not hold ({a / b:.0%} of PID)"
+
+
+def markdown(records: Sequence[RunRecord], figures: Sequence[str]) -> str:
+    """The text of ``report.md``."""
+    labels = [r.label for r in records]
+    lines = ["# Square flight report", "", "## Runs", ""]
+    run_rows = []
+    for r in records:
+        s = r.summary
+        square = s.get("square", {})
+        flown = f"{square.get('side_m')} m at {square.get('alt_m')} m, {square.get('speed_mps')} m/s"
+        durations = [_number(s.get("sim_duration_s"), 1), _number(s.get("wall_duration_s"), 1)]
+        run_rows.append(
+            [r.label, f"`{r.folder}`", s.get("result", "?"), str(s.get("seed")), flown, *durations]
+        )
+    header = ["run", "folder", "result", "seed", "square", "sim time (s)", "wall time (s)"]
+    lines += _table(header, run_rows)
+    lines += ["", "## Metrics (on truth unless marked)", ""]
+    metric_rows = [[label, *(_number(r.metrics.get(key), 3) for r in records)] for key, label in METRIC_ROWS]
+    lines += _table(["metric", *labels], metric_rows)
+    lines += ["", "## The paper's claims", ""]
+    lines += _table(["claim", *labels, "verdict"], claims(records))
+    lines += ["", "## Figures", ""]
+    for name in figures:
+        caption = (FIGURES[name].__doc__ or name).splitlines()[0].rstrip(".")
+        lines += [f"![{caption}]({name})", "", f"*{caption}*", ""]
+    lines += ["Metric definitions: docs/gcs.md.", ""]
+    return "\n".join(lines)
+
+
+def write_report(folders: Sequence[Path], out_dir: Path) -> Path:
+    """Overlay plots and ``report.md`` for the run ``folders`` into ``out_dir``; returns report.md."""
+    records = load_runs(folders)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_figures([r.run for r in records], out_dir)
+    path = out_dir / "report.md"
+    path.write_text(markdown(records, list(FIGURES)))
+    return path

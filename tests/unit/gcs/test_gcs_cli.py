@@ -1,0 +1,100 @@
+"""The command line: one clear line and status 2 for bad input, 1 for a failed operation, 130 on Ctrl-C."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from gcs.cli import main
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def run_gcs(*args: str) -> subprocess.Popen[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE}
+    return subprocess.Popen([sys.executable, "-m", "gcs", *args], cwd=ROOT, env=env, text=True, **pipes)
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["fly-square", "--bogus"], "gcs: error: unrecognized arguments: --bogus"),
+        (["fly-square", "--side", "ten"], "gcs fly-square: error: argument --side: 'ten' is not a number"),
+        (["fly-square", "--alt", "-5"], "argument --alt: '-5' must be > 0"),
+        (["fly-square", "--controller", "lqr"], "argument --controller: invalid choice: 'lqr'"),
+        (["status", "--connect", "udpout:127.0.0.1:70000"], "port '70000' is not a number 0-65535"),
+        (["arm", "--connect", "tcp:127.0.0.1:5760"], "scheme 'tcp' is not udpout, udpin or udp"),
+        (["param", "set", "NAV_ACC_RAD"], "param set needs VALUE"),
+        (["param", "set", "NAV_ACC_RAD", "nan"], "'nan' is not a finite number"),
+        (["mission", "upload"], "mission upload needs FILE"),
+        (["mission", "clear", "x.txt"], "mission clear takes no FILE"),
+        (["report", "--out", "r"], "the following arguments are required: RUN_DIR"),
+        ([], "the following arguments are required: COMMAND"),
+    ],
+)
+def test_bad_flags_and_addresses_give_one_line_and_status_2(
+    argv: list[str], expected: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exited:
+        main(argv)
+    assert exited.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and expected in err
+
+
+def test_unreadable_mission_file_fails_before_any_traffic(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    started = time.monotonic()
+    status = main(["mission", "upload", str(tmp_path / "none.txt"), "--connect", "udpin:127.0.0.1:0"])
+    assert status == 2 and time.monotonic() - started < 1.0
+    assert "cannot read" in capsys.readouterr().err
+
+
+def test_no_vehicle_is_one_line_and_status_1(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["status", "--connect", "udpin:127.0.0.1:0", "--wait", "0.3"]) == 1
+    err = capsys.readouterr().err
+    assert err == "gcs status: error: no vehicle heard on udpin:127.0.0.1:0 within 0.3 s\n"
+
+
+def test_fly_square_without_vehicle_keeps_its_logs_and_exits_1(tmp_path: Path) -> None:
+    proc = run_gcs("fly-square", "--connect", "udpin:127.0.0.1:0", "--timeout", "0.5", "--out", str(tmp_path))
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert err.splitlines()[-1] == "gcs fly-square: error: no vehicle heard on udpin:127.0.0.1:0 within 0.5 s"
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert (summary["result"], summary["exit_status"]) == ("failed", 1)
+    assert (tmp_path / "telemetry.tlog").exists() and (tmp_path / "telemetry.csv").exists()
+
+
+def test_ctrl_c_flushes_the_logs_and_exits_130(tmp_path: Path) -> None:
+    proc = run_gcs("fly-square", "--connect", "udpin:127.0.0.1:0", "--timeout", "60", "--out", str(tmp_path))
+    deadline = time.monotonic() + 30
+    while not (tmp_path / "telemetry.tlog").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130
+    assert err.splitlines()[-1] == "gcs fly-square: interrupted"
+    assert json.loads((tmp_path / "summary.json").read_text())["result"] == "interrupted"
+
+
+def test_port_in_use_is_one_line_and_status_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        link = f"udpin:127.0.0.1:{busy.getsockname()[1]}"
+        assert main(["status", "--connect", link]) == 2
+        assert main(["fly-square", "--connect", link, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 2 and all("port in use" in line for line in err)
+    assert err[1].startswith("gcs fly-square: error: cannot bind 127.0.0.1:")

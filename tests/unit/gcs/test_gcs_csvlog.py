@@ -1,0 +1,75 @@
+"""telemetry.csv: one clock on simulated time, latest value of each column, truth around home."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flightkit.frames import ned_to_geodetic
+from flightkit.transport import mavlink
+from gcs.csvlog import COLUMNS, TelemetryCsv, read_flight_csv
+from gcs.square import PHASES
+from tests.unit.gcs.gcs_synthetic import HOME, flight_messages
+
+SENDER = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+
+
+def received(msg: mavlink.MAVLink_message, sender: mavlink.MAVLink = SENDER) -> mavlink.MAVLink_message:
+    return mavlink.MAVLink(None).parse_buffer(msg.pack(sender))[0]
+
+
+def heartbeat(armed: bool) -> mavlink.MAVLink_message:
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+    return mavlink.MAVLink_heartbeat_message(2, 0, base, 4 << 16 | 4 << 24, 4, 3)
+
+
+def write(path: Path, messages: list[mavlink.MAVLink_message]) -> TelemetryCsv:
+    log = TelemetryCsv(path, PHASES)
+    for msg in messages:
+        log.write(msg)
+    log.close()
+    return log
+
+
+def test_rows_hold_the_latest_value_at_each_20_hz_tick(tmp_path: Path) -> None:
+    # GIVEN estimates at 0, 120, 260 and 400 ms with north 0, 1, 2, 3 m
+    stamps = ((0, 0.0), (120, 1.0), (260, 2.0), (400, 3.0))
+    msgs = [received(heartbeat(False))]
+    msgs += [received(mavlink.MAVLink_local_position_ned_message(ms, n, 0, 0, 0, 0, 0)) for ms, n in stamps]
+    # WHEN they are logged
+    write(tmp_path / "t.csv", msgs)
+    log = read_flight_csv(tmp_path / "t.csv")
+    # THEN every tick before the newest stamp holds the value that was current then
+    assert log.time_s == pytest.approx([0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35])
+    assert list(log["est_n_m"]) == [0, 0, 0, 1, 1, 1, 2, 2]
+    assert list(log["mode"]) == ["AUTO.MISSION"] * 8
+    assert list(log["phase"]) == ["ground"] * 8
+
+
+def test_synthetic_flight_is_logged_with_truth_around_home_and_the_flight_phases(tmp_path: Path) -> None:
+    msgs = flight_messages("pid")
+    written = write(tmp_path / "telemetry.csv", msgs)
+    log = read_flight_csv(tmp_path / "telemetry.csv")
+    assert list(log.columns) == list(COLUMNS)
+    assert written.rows == len(log) > 600
+    assert np.diff(log.time_s) == pytest.approx(0.05)
+    # truth position comes back from lat/lon/alt around HOME_POSITION to within the 1e-7° quantisation
+    on_ticks = [m for m in msgs if m.get_type() == "HIL_STATE_QUATERNION" and m.time_usec % 200_000 == 0]
+    truth = on_ticks[len(on_ticks) // 2]  # mid-square
+    row = int(np.argmin(np.abs(log.time_s - truth.time_usec / 1e6)))
+    lat, lon, _ = ned_to_geodetic(np.array([log["truth_n_m"][row], log["truth_e_m"][row], 0.0]), *HOME)
+    assert (lat, lon) == pytest.approx((truth.lat / 1e7, truth.lon / 1e7), abs=2e-7)
+    assert -log["truth_d_m"][row] == pytest.approx(truth.alt / 1e3 - HOME[2], abs=1e-3)
+    phases = [p for i, p in enumerate(log["phase"]) if i == 0 or p != log["phase"][i - 1]]
+    assert phases == ["ground", "takeoff", "leg1", "leg2", "leg3", "leg4", "land", "landed"]
+    assert np.nanmax(log["motor1_pwm_us"]) > 1000 and np.isfinite(log["sp_thrust_norm"]).any()
+
+
+def test_messages_from_another_system_are_ignored(tmp_path: Path) -> None:
+    other = mavlink.MAVLink(None, srcSystem=2, srcComponent=1)
+    msgs = [received(heartbeat(False)), received(heartbeat(True), other)]
+    msgs += [received(mavlink.MAVLink_local_position_ned_message(ms, 0, 0, 0, 0, 0, 0)) for ms in (0, 200)]
+    write(tmp_path / "t.csv", msgs)
+    assert set(read_flight_csv(tmp_path / "t.csv")["armed"]) == {0.0}

@@ -1,0 +1,97 @@
+"""``gcs fly-square`` up to the point where flying would begin, against a protocol peer on real UDP.
+
+The peer answers the mission, parameter and command protocols and reports home and the pre-arm
+state; it does not fly, so these tests cover the mission it is given and every early way a flight
+ends (refusals, lost link, timeouts). Flying itself is tested end to end (tests/e2e).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from flightkit.addresses import LinkAddress
+from flightkit.frames import geodetic_to_ned
+from flightkit.transport import mavlink
+from gcs.fly_square import Outcome, SquareOptions, fly_and_log
+from gcs.progress import Progress
+from tests.unit.gcs.gcs_vehicle_peer import VehiclePeer
+
+pytestmark = pytest.mark.timeout(60)
+HOME = (47.397742, 8.545594, 488.0)
+Flown = tuple[Outcome, VehiclePeer, str]
+
+
+def fly(out: Path, controller: str | None = "pid", timeout_s: float = 20.0, **peer: Any) -> Flown:
+    """Run fly-square against a fresh peer (the GCS connects out to the peer's port)."""
+
+    async def scenario() -> Flown:
+        vehicle = VehiclePeer(LinkAddress("udpin", "127.0.0.1", 0), home=HOME, **peer)
+        await vehicle.start()
+        connect = f"udpout:127.0.0.1:{vehicle.link.local_port}"
+        opts = SquareOptions(connect, 10.0, 5.0, 2.0, controller, out, timeout_s, seed=7, link_timeout_s=0.5)
+        shown = io.StringIO()
+        try:
+            outcome = await fly_and_log(opts, Progress(shown, is_tty=False))
+        finally:
+            await vehicle.stop()
+        return outcome, vehicle, shown.getvalue()
+
+    return asyncio.run(scenario())
+
+
+def test_square_mission_is_uploaded_verified_and_arming_refusal_carries_the_reason(tmp_path: Path) -> None:
+    # GIVEN a vehicle that refuses to arm and says why
+    reason = "Arming denied: EKF not aligned"
+    outcome, peer, shown = fly(tmp_path, deny={400: (mavlink.MAV_RESULT_DENIED, reason)})
+    # THEN the flight fails with that reason
+    assert (outcome.status, outcome.result) == (1, "failed")
+    assert outcome.message == f"MAV_CMD_COMPONENT_ARM_DISARM refused: MAV_RESULT_DENIED: {reason}"
+    # AND before that the controller was set and the square mission uploaded and read back
+    assert peer.params["CTRL_TYPE"].value == 0
+    assert [m.command for m in peer.mission] == [22, 178, 16, 16, 16, 16, 21]
+    assert len(peer.of_type("MISSION_REQUEST_LIST")) == 1
+    corners = [geodetic_to_ned(m.x / 1e7, m.y / 1e7, HOME[2], *HOME)[:2] for m in peer.mission[2:6]]
+    assert np.array(corners) == pytest.approx(np.array([[10, 0], [10, 10], [0, 10], [0, 0]]), abs=0.01)
+    assert [m.z for m in peer.mission] == [5, 0, 5, 5, 5, 5, 0]
+    assert (peer.mission[1].param1, peer.mission[1].param2) == (1, 2)  # ground speed 2 m/s
+    frames = [m.frame for m in peer.mission]
+    assert frames == [6, 2, 6, 6, 6, 6, 6]  # GLOBAL_RELATIVE_ALT_INT, MISSION for DO_CHANGE_SPEED
+    assert "mission of 7 items uploaded and verified, controller pid" in shown
+    # AND the logs so far are kept: the tlog has what the vehicle sent
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert (summary["result"], summary["message"]) == ("failed", outcome.message)
+    assert (summary["controller"], summary["seed"]) == ("pid", 7)
+    log = mavutil.mavlink_connection(str(tmp_path / "telemetry.tlog"))
+    types = set()
+    while (msg := log.recv_msg()) is not None:
+        types.add(msg.get_type())
+    assert {"HEARTBEAT", "HOME_POSITION", "SYS_STATUS", "MISSION_REQUEST_INT", "COMMAND_ACK"} <= types
+
+
+def test_upload_refusal_names_the_mission_result(tmp_path: Path) -> None:
+    outcome, _, _ = fly(tmp_path, refuse_item=(3, mavlink.MAV_MISSION_NO_SPACE))
+    assert outcome.message == "mission upload refused: MAV_MISSION_NO_SPACE"
+
+
+def test_link_lost_after_the_start_is_reported(tmp_path: Path) -> None:
+    outcome, peer, _ = fly(tmp_path, controller=None, silence_after=mavlink.MAV_CMD_MISSION_START)
+    assert outcome.message == "link lost: no heartbeat from system 1 for 0.5 s"
+    assert not peer.of_type("PARAM_SET")  # no --controller: CTRL_TYPE only read
+
+
+def test_timeout_names_what_was_awaited(tmp_path: Path) -> None:
+    outcome, _, _ = fly(tmp_path, timeout_s=1.5, prearm_ok=False)
+    assert (outcome.status, outcome.message) == (
+        1,
+        "timeout: 1.5 s passed while waiting for the pre-arm checks",
+    )
+    outcome, _, _ = fly(tmp_path, timeout_s=2.0)
+    assert outcome.message == "timeout: 2 s passed while flying the mission"

@@ -1,0 +1,75 @@
+"""Figures 2-7 render from logs, and ``gcs report`` compares runs against each other and the paper."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from gcs.cli import main
+from gcs.csvlog import read_flight_csv
+from gcs.plots import FIGURES, Run, write_figures
+from gcs.report import load_runs, markdown
+from gcs.summary import read_summary
+from tests.unit.gcs.gcs_synthetic import write_run
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    root = tmp_path_factory.mktemp("runs")
+    return write_run(root / "mpc", "mpc"), write_run(root / "pid", "pid")
+
+
+def test_a_run_folder_has_summary_and_every_figure(runs: tuple[Path, Path]) -> None:
+    mpc, _ = runs
+    summary = read_summary(mpc / "summary.json")
+    assert summary["result"] == "success" and summary["controller"] == "mpc" and summary["seed"] == 0
+    assert summary["metrics"]["takeoff_rise_time_s"] == pytest.approx(2.2, abs=0.05)
+    assert summary["sim_duration_s"] > 30 and set(summary["versions"]) >= {"project", "pymavlink"}
+    for name in FIGURES:
+        assert (mpc / name).read_bytes().startswith(PNG_SIGNATURE)
+
+
+def test_figures_render_for_an_empty_log_too(tmp_path: Path, runs: tuple[Path, Path]) -> None:
+    (tmp_path / "empty.csv").write_text(",".join(["time_s", "armed", "phase"]) + "\n")
+    empty = read_flight_csv(tmp_path / "empty.csv")
+    written = write_figures([Run("MPC", empty, 10.0, 5.0)], tmp_path)
+    assert [p.name for p in written] == list(FIGURES)
+    assert all(p.stat().st_size > 5000 for p in written)
+
+
+def test_report_compares_mpc_with_pid_and_with_the_papers_claims(
+    tmp_path: Path, runs: tuple[Path, Path]
+) -> None:
+    # GIVEN an MPC run and a PID run (the synthetic PID overshoots and lags)
+    # WHEN the report is made
+    assert main(["report", str(runs[0]), str(runs[1]), "--out", str(tmp_path / "report")]) == 0
+    # THEN it has the tables, the verdicts and the overlaid figures
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "| metric | MPC | PID |" in text
+    assert "| altitude reached within 4 s (rise time to 95 %) | 2.20 s ✓ | 1.75 s ✓ | holds |" in text
+    assert "stable by 5 s (settling into ±2 %) | 2.50 s ✓ | 4.50 s ✓ | holds |" in text
+    cross_track = next(line for line in text.splitlines() if "lower steady-state cross-track" in line)
+    assert cross_track.endswith("| holds (20% of PID) |")
+    for name in FIGURES:
+        assert f"]({name})" in text
+        assert (tmp_path / "report" / name).read_bytes().startswith(PNG_SIGNATURE)
+
+
+def test_one_controller_alone_cannot_settle_the_comparison(runs: tuple[Path, Path]) -> None:
+    records = load_runs([runs[0]])
+    assert "needs an MPC and a PID run" in markdown(records, [])
+
+
+def test_duplicate_controllers_are_told_apart_by_folder(runs: tuple[Path, Path]) -> None:
+    assert [r.label for r in load_runs([runs[0], runs[0]])] == ["MPC (mpc)", "MPC (mpc)"]
+
+
+def test_report_on_a_folder_that_is_not_a_run_is_a_usage_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["report", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no summary.json (not a fly-square run folder)" in err
