@@ -1,0 +1,361 @@
+"""Linear MPC position controller on OSQP (the paper's eq 14–15), with the PID cascade as fallback.
+
+Each 50 Hz step solves, for the three NED axes at once (decoupled models, one sparse QP)::
+
+    min  Σ_{k=1}^{N−1} (z_k − z_k^ref)ᵀ Q (z_k − z_k^ref) + (z_N − z_N^ref)ᵀ P_N (z_N − z_N^ref)
+         + Σ_{k=0}^{N−1} r_Δu Δu_k²
+    s.t. z_0 = [p̂, v̂, â, u_prev],  z_{k+1} = A z_k + B Δu_k + E d̂            (dynamics, equalities)
+         u_min ≤ u_k ≤ u_max                      (thrust vertically, tilt horizontally: u_k = z_{k+1}[3])
+         |Δu_k| ≤ g · ω_max · dt                  (horizontal: the paper's body-rate constraint; Δu_0
+                                                   spans one 50 Hz call, so its bound is g · ω_max / 50 Hz)
+
+with ``z = [p, v, a, u_prev]`` per axis (see :mod:`autopilot.control.mpc_model`), Q = diag(q_pos, q_vel,
+0, r_u) and P_N the Riccati terminal weight. States and inputs are all decision variables (sparse
+form), the matrices are set up once, and each step only the vectors change (initial state,
+disturbance, reference), warm-started from the last solution. The reference z^ref comes from the whole
+horizon (positions, velocities, and the acceleration the model must achieve: the reference
+acceleration plus drag compensation minus the estimated disturbance d̂), which is what gives preview
+and offset-free tracking. The first command u_0 goes through the shared thrust vector (eq 17–18).
+
+A step falls back to the owned :class:`PidPositionController` (bumplessly) when the QP is not solved
+to tolerance, takes longer than ``LMPC_BUDGET_MS`` of wall time (the only wall-clock use: measuring the
+solver), or the reference or estimate is not finite; ``solve_failures`` and ``fallbacks`` count them.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from autopilot.control.mpc_model import AUG_STATES, AxisModel, DisturbanceObserver
+from autopilot.control.pid_position import (
+    POSITION_RATE_HZ,
+    PidPositionConfig,
+    PidPositionController,
+    heading_of,
+    hold_setpoint,
+)
+from autopilot.control.thrust_vector import ThrustVectorConfig
+from autopilot.paramspec import param
+from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHorizon
+from flightkit.airframe import Airframe, load_airframe
+from flightkit.frames import GRAVITY_MPS2
+
+SOLVE_TIME_SAMPLES = 65536
+"""How many solve times are kept for benchmarks."""
+
+_OBSERVER_GAP_MAX_US = 100_000  # a longer gap between calls restarts the observer's prediction
+
+
+@dataclass
+class MpcConfig:
+    """Weights, model and solver settings of the linear MPC (prefix LMPC_)."""
+
+    horizon: int = param("LMPC_HORIZON", 20, 5, 80, "", "Prediction horizon (steps)", is_int=True)
+    dt_s: float = param("LMPC_DT_S", 0.05, 0.02, 0.2, "s", "Prediction step (the reference horizon spacing)")
+    q_pos_xy: float = param(
+        "LMPC_Q_POS_XY", 40.0, 0.0, 1000.0, "1/m^2", "Weight on horizontal position error"
+    )
+    q_pos_z: float = param("LMPC_Q_POS_Z", 40.0, 0.0, 1000.0, "1/m^2", "Weight on vertical position error")
+    q_vel_xy: float = param(
+        "LMPC_Q_VEL_XY", 4.0, 0.0, 1000.0, "s^2/m^2", "Weight on horizontal velocity error"
+    )
+    q_vel_z: float = param("LMPC_Q_VEL_Z", 4.0, 0.0, 1000.0, "s^2/m^2", "Weight on vertical velocity error")
+    r_du_xy: float = param(
+        "LMPC_R_DU_XY", 1.0, 0.001, 1000.0, "s^4/m^2", "Weight on horizontal command change"
+    )
+    r_du_z: float = param("LMPC_R_DU_Z", 0.5, 0.001, 1000.0, "s^4/m^2", "Weight on vertical command change")
+    r_u: float = param("LMPC_R_U", 0.05, 0.0, 100.0, "s^4/m^2", "Weight on command minus its reference")
+    tau_xy_s: float = param("LMPC_TAU_XY", 0.16, 0.01, 1.0, "s", "Horizontal accel lag (attitude loop)")
+    tau_z_s: float = param("LMPC_TAU_Z", 0.04, 0.01, 1.0, "s", "Vertical accel lag (motors)")
+    tau_dist_s: float = param("LMPC_TAU_DIST", 0.5, 0.05, 10.0, "s", "Disturbance observer time constant")
+    dist_max_mps2: float = param(
+        "LMPC_DIST_MAX", 5.0, 0.0, 9.0, "m/s^2", "Bound on the estimated disturbance"
+    )
+    rate_max_dps: float = param(
+        "LMPC_RATE_MAX", 220.0, 10.0, 1000.0, "deg/s", "Body rate bounding the horizontal command change"
+    )
+    budget_ms: float = param("LMPC_BUDGET_MS", 10.0, 0.1, 40.0, "ms", "Solver wall-time budget per step")
+    max_iter: int = param("LMPC_MAX_ITER", 200, 10, 4000, "", "OSQP iteration limit", is_int=True)
+    eps: float = param("LMPC_EPS", 1e-3, 1e-6, 1e-1, "", "OSQP absolute and relative tolerance")
+
+
+@dataclass
+class MpcPlan:
+    """The last solved prediction (NED): u_k and Δu_k (N, 3); positions and velocities (N+1, 3)."""
+
+    u_mps2: np.ndarray
+    du_mps2: np.ndarray
+    pos_m: np.ndarray
+    vel_mps: np.ndarray
+
+
+class MpcPositionController:
+    """Linear MPC (implements :class:`PositionController`); owns a PID controller for fallback."""
+
+    def __init__(
+        self,
+        config: MpcConfig | None = None,
+        pid_config: PidPositionConfig | None = None,
+        thrust_config: ThrustVectorConfig | None = None,
+        airframe: Airframe | None = None,
+    ) -> None:
+        self.config = cfg = config or MpcConfig()
+        af = airframe or load_airframe()
+        self.pid = PidPositionController(pid_config, thrust_config, af)
+        self.thrust_vector = self.pid.thrust_vector
+        self.n = int(cfg.horizon)
+        self.dt_s = cfg.dt_s
+        self._drag_per_s = (
+            np.array([af.drag_coeff_xy_n_s_per_m, af.drag_coeff_xy_n_s_per_m, af.drag_coeff_z_n_s_per_m])
+            / af.mass_kg
+        )
+        taus = (cfg.tau_xy_s, cfg.tau_xy_s, cfg.tau_z_s)
+        self.models = [AxisModel.build(taus[j], float(self._drag_per_s[j]), cfg.dt_s) for j in range(3)]
+        self._stage = np.array(
+            [
+                [cfg.q_pos_xy, cfg.q_vel_xy, 0.0, cfg.r_u],
+                [cfg.q_pos_xy, cfg.q_vel_xy, 0.0, cfg.r_u],
+                [cfg.q_pos_z, cfg.q_vel_z, 0.0, cfg.r_u],
+            ]
+        )
+        r_du = (cfg.r_du_xy, cfg.r_du_xy, cfg.r_du_z)
+        self._terminal = np.stack([self.models[j].terminal_weight(self._stage[j], r_du[j]) for j in range(3)])
+        lim = self.thrust_vector.limits()
+        self.u_min = np.array([-lim.horizontal_mps2, -lim.horizontal_mps2, -lim.up_max_mps2])
+        self.u_max = np.array([lim.horizontal_mps2, lim.horizontal_mps2, lim.down_max_mps2])
+        self.du_max_mps2 = GRAVITY_MPS2 * math.radians(cfg.rate_max_dps) * cfg.dt_s
+        self.du_first_max_mps2 = GRAVITY_MPS2 * math.radians(cfg.rate_max_dps) / POSITION_RATE_HZ
+        self.observer = DisturbanceObserver(
+            taus, tuple(float(k) for k in self._drag_per_s), cfg.tau_dist_s, cfg.dist_max_mps2
+        )
+        self._setup_qp(r_du)
+
+        self.solve_failures = 0
+        self.fallbacks = 0
+        self.solve_times_s: deque[float] = deque(maxlen=SOLVE_TIME_SAMPLES)
+        self.iterations: deque[int] = deque(maxlen=SOLVE_TIME_SAMPLES)
+        self.last_solve_time_s = 0.0
+        self.last_iterations = 0
+        self.last_status = "not run"
+        self.last_plan: MpcPlan | None = None
+        self.reset(EstimatedState(time_us=0), None)
+
+    # ----------------------------------------------------------------------------------- QP structure
+    def _setup_qp(self, r_du: tuple[float, float, float]) -> None:
+        n, nz = self.n, AUG_STATES
+        self._nzv = nz * (n + 1)  # state variables per axis
+        self._nva = self._nzv + n  # variables per axis
+        p_blocks, a_eq, a_u, a_du = [], [], [], []
+        for j, m in enumerate(self.models):
+            p_blocks.append(
+                sp.block_diag(
+                    [
+                        sp.csc_matrix((nz, nz)),
+                        sp.kron(sp.eye(n - 1), sp.diags(self._stage[j])),
+                        sp.csc_matrix(self._terminal[j]),
+                        r_du[j] * sp.eye(n),
+                    ]
+                )
+            )
+            ax = sp.eye(self._nzv) - sp.kron(sp.eye(n + 1, k=-1), sp.csc_matrix(m.a))
+            bu = -sp.kron(sp.vstack([sp.csc_matrix((1, n)), sp.eye(n)]), sp.csc_matrix(m.b[:, None]))
+            a_eq.append(sp.hstack([ax, bu]))
+            # u_k = z_{k+1}[3], k = 0..N-1
+            sel_u = sp.csc_matrix(
+                (np.ones(n), (np.arange(n), nz * np.arange(1, n + 1) + 3)), shape=(n, self._nva)
+            )
+            a_u.append(sel_u)
+            if j < 2:
+                a_du.append(sp.hstack([sp.csc_matrix((n, self._nzv)), sp.eye(n)]))
+            else:
+                a_du.append(sp.csc_matrix((0, self._nva)))
+        p_mat = sp.triu(sp.block_diag(p_blocks), format="csc")
+        a_mat = sp.vstack([sp.block_diag(a_eq), sp.block_diag(a_u), sp.block_diag(a_du)], format="csc")
+        self._n_eq = 3 * self._nzv
+        # Δu_0 is the change from the command applied one call (1/50 s) ago; later ones span dt each.
+        du_axis = np.full(n, self.du_max_mps2)
+        du_axis[0] = self.du_first_max_mps2
+        du_rows = np.tile(du_axis, 2)
+        lo = np.concatenate([np.zeros(self._n_eq), np.repeat(self.u_min, n), -du_rows])
+        hi = np.concatenate([np.zeros(self._n_eq), np.repeat(self.u_max, n), du_rows])
+        self._l, self._u = lo, hi
+        self._q = np.zeros(3 * self._nva)
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            p_mat,
+            self._q,
+            a_mat,
+            lo,
+            hi,
+            warm_starting=True,
+            polishing=False,
+            verbose=False,
+            eps_abs=self.config.eps,
+            eps_rel=self.config.eps,
+            max_iter=int(self.config.max_iter),
+            time_limit=self.config.budget_ms * 1e-3,
+            check_termination=5,
+            rho=0.3,  # rho: fewest iterations on the square flights (bench)
+        )
+        # Equality right-hand sides per axis: z_0, then E d̂ for each step.
+        self._eq_rhs = np.zeros((3, n + 1, nz))
+        self._e = np.stack([m.e for m in self.models])  # (3, 4)
+
+    # ----------------------------------------------------------------------------------- interface
+    def reset(self, state: EstimatedState, last: AttitudeThrustSetpoint | None) -> None:
+        """Continue from ``last`` (u_prev = its acceleration); the disturbance starts as what explains it."""
+        acc_last = np.zeros(3)
+        if last is not None and np.isfinite(last.acc_cmd_ned_mps2).all():
+            acc_last = np.asarray(last.acc_cmd_ned_mps2, dtype=float).copy()
+        dist = np.zeros(3)
+        accel, vel = state.accel_ned_mps2, state.vel_ned_mps
+        if last is not None and np.isfinite(accel).all() and np.isfinite(vel).all():
+            dist = accel - acc_last + self._drag_per_s * vel
+        self.observer.reset(acc_last, dist)
+        self._u_applied = acc_last
+        self._last_out = last
+        self._prev: tuple[int, np.ndarray, np.ndarray] | None = None
+        self._pid_active = False
+
+    def update(self, state: EstimatedState, ref: ReferenceHorizon) -> AttitudeThrustSetpoint:
+        """One 50 Hz MPC step (or a counted PID fallback step)."""
+        pos, vel = state.pos_ned_m, state.vel_ned_mps
+        if not (np.isfinite(pos).all() and np.isfinite(vel).all()):
+            self._prev = None
+            self.fallbacks += 1
+            out = hold_setpoint(state, self.thrust_vector)
+            return self._applied(out)
+        self._observe(state)
+        rows = self._reference_rows(ref)
+        out = None
+        if rows is not None:
+            u0 = self._solve(pos, vel, rows)
+            if u0 is not None:
+                yaw = float(ref.yaw_rad[0]) if len(ref.yaw_rad) else math.nan
+                if not math.isfinite(yaw):
+                    yaw = heading_of(state)
+                out = self.thrust_vector.setpoint(state.time_us, u0[0], u0[1], u0[2], yaw)
+                self._pid_active = False
+        if out is None:
+            self.fallbacks += 1
+            if not self._pid_active:
+                self.pid.reset(state, self._last_out)
+                self._pid_active = True
+            out = self.pid.update(state, ref)
+        return self._applied(out)
+
+    # ----------------------------------------------------------------------------------- internals
+    def _applied(self, out: AttitudeThrustSetpoint) -> AttitudeThrustSetpoint:
+        self._u_applied = np.asarray(out.acc_cmd_ned_mps2, dtype=float).copy()
+        self._last_out = out
+        return out
+
+    def _observe(self, state: EstimatedState) -> None:
+        """Update the disturbance estimate over the time since the previous call (if plausible)."""
+        pos, vel = np.asarray(state.pos_ned_m, dtype=float), np.asarray(state.vel_ned_mps, dtype=float)
+        prev, self._prev = self._prev, (state.time_us, pos.copy(), vel.copy())
+        if prev is None:
+            return
+        dt_us = state.time_us - prev[0]
+        if 0 < dt_us <= _OBSERVER_GAP_MAX_US:
+            self.observer.step(dt_us, prev[1], prev[2], self._u_applied, vel)
+
+    def _reference_rows(self, ref: ReferenceHorizon) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Reference pos/vel/acc at the MPC's N+1 prediction times, or None if unusable."""
+        n = self.n
+        pos, vel, acc = (
+            np.asarray(a, dtype=float) for a in (ref.pos_ned_m, ref.vel_ned_mps, ref.acc_ned_mps2)
+        )
+        rows = min(len(pos), len(vel), len(acc))
+        if rows == 0 or not (ref.dt_s > 0.0):
+            return None
+        if abs(ref.dt_s - self.dt_s) < 1e-9 and rows >= n + 1:
+            pos, vel, acc = pos[: n + 1], vel[: n + 1], acc[: n + 1]
+        else:
+            pos, vel, acc = _resample(pos[:rows], vel[:rows], acc[:rows], ref.dt_s, self.dt_s, n + 1)
+        if not (np.isfinite(pos).all() and np.isfinite(vel).all() and np.isfinite(acc).all()):
+            return None
+        return pos, vel, acc
+
+    def _solve(
+        self, pos: np.ndarray, vel: np.ndarray, rows: tuple[np.ndarray, np.ndarray, np.ndarray]
+    ) -> np.ndarray | None:
+        n, nz = self.n, AUG_STATES
+        ref_pos, ref_vel, ref_acc = rows
+        dist = self.observer.dist_mps2
+        # Acceleration the model's lag state must reach to follow the reference (N+1, 3).
+        a_need = ref_acc + self._drag_per_s * ref_vel - dist
+        # Positions relative to the current estimate: the model is translation invariant, and small
+        # numbers keep OSQP's relative tolerances meaningful (absolute positions would bias the optimum).
+        zref = np.empty((3, n + 1, nz))
+        zref[:, :, 0] = (ref_pos - pos).T
+        zref[:, :, 1] = ref_vel.T
+        zref[:, :, 2] = a_need.T
+        zref[:, 1:, 3] = a_need[:-1].T
+        zref[:, 0, 3] = 0.0
+        q = self._q.reshape(3, self._nva)
+        qz = q[:, : self._nzv].reshape(3, n + 1, nz)
+        qz[:] = -self._stage[:, None, :] * zref
+        qz[:, 0, :] = 0.0
+        qz[:, n, :] = -np.einsum("jab,jb->ja", self._terminal, zref[:, n, :])
+
+        u_prev = np.clip(self._u_applied, self.u_min, self.u_max)
+        self._eq_rhs[:, 0, 0] = 0.0
+        self._eq_rhs[:, 0, 1] = vel
+        self._eq_rhs[:, 0, 2] = self.observer.acc_mps2
+        self._eq_rhs[:, 0, 3] = u_prev
+        self._eq_rhs[:, 1:, :] = (self._e * dist[:, None])[:, None, :]
+        eq = self._eq_rhs.reshape(-1)
+        self._l[: self._n_eq] = eq
+        self._u[: self._n_eq] = eq
+
+        t0 = time.perf_counter()
+        self._solver.update(q=self._q, l=self._l, u=self._u)
+        res = self._solver.solve(raise_error=False)
+        elapsed_s = time.perf_counter() - t0
+        self.last_solve_time_s = elapsed_s
+        self.last_iterations = int(res.info.iter)
+        self.last_status = str(res.info.status)
+        self.solve_times_s.append(elapsed_s)
+        self.iterations.append(self.last_iterations)
+        x = res.x
+        ok = (
+            int(res.info.status_val) == int(osqp.SolverStatus.OSQP_SOLVED)
+            and elapsed_s <= self.config.budget_ms * 1e-3
+            and x is not None
+            and np.isfinite(x).all()
+        )
+        if not ok:
+            self.solve_failures += 1
+            return None
+        xa = x.reshape(3, self._nva)
+        z = xa[:, : self._nzv].reshape(3, n + 1, nz)
+        self.last_plan = MpcPlan(
+            u_mps2=z[:, 1:, 3].T.copy(),
+            du_mps2=xa[:, self._nzv :].T.copy(),
+            pos_m=z[:, :, 0].T + pos,
+            vel_mps=z[:, :, 1].T.copy(),
+        )
+        return z[:, 1, 3].copy()
+
+
+def _resample(
+    pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, dt_in_s: float, dt_out_s: float, rows_out: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows at ``k · dt_out_s``: interpolated inside, extrapolated at constant velocity past the end."""
+    t_in = np.arange(len(pos)) * dt_in_s
+    t_out = np.arange(rows_out) * dt_out_s
+    out_p, out_v, out_a = np.empty((rows_out, 3)), np.empty((rows_out, 3)), np.empty((rows_out, 3))
+    beyond = np.maximum(t_out - t_in[-1], 0.0)
+    for j in range(3):
+        out_p[:, j] = np.interp(t_out, t_in, pos[:, j]) + beyond * vel[-1, j]
+        out_v[:, j] = np.interp(t_out, t_in, vel[:, j])
+        out_a[:, j] = np.where(beyond > 0.0, 0.0, np.interp(t_out, t_in, acc[:, j]))
+    return out_p, out_v, out_a

@@ -1,0 +1,201 @@
+"""The linear MPC on OSQP: tracking, preview, offset-free action, constraints, fallback, switching."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.control import MpcConfig, MpcPositionController, PidPositionController
+from autopilot.topics import EstimatedState
+from flightkit.frames import GRAVITY_MPS2
+from tests.unit.control.closed_loop import PointMassQuad, fly_position, hold, horizon, straight_leg
+
+HOVER = np.array([0.0, 0.0, -5.0])
+LEG = straight_leg(HOVER, [1.0, 0.0, 0.0], 2.0, 2.0)
+
+
+def finite(sp) -> bool:
+    return bool(
+        np.isfinite(sp.quat_wxyz).all()
+        and math.isfinite(sp.thrust_n)
+        and np.isfinite(sp.acc_cmd_ned_mps2).all()
+    )
+
+
+def test_hover_is_an_equilibrium() -> None:
+    mpc = MpcPositionController()
+    trace = fly_position(mpc, PointMassQuad(pos=HOVER.copy()), hold(HOVER), 4.0)
+    assert np.abs(trace.array("pos") - HOVER).max() < 1e-4
+    assert trace.setpoints[-1].thrust_n == pytest.approx(0.8 * GRAVITY_MPS2, rel=1e-4)
+    assert mpc.fallbacks == 0 and mpc.solve_failures == 0
+    assert mpc.last_iterations > 0 and mpc.last_solve_time_s > 0.0
+
+
+def test_position_step_settles_without_overshoot() -> None:
+    mpc = MpcPositionController()
+    trace = fly_position(mpc, PointMassQuad(pos=HOVER.copy()), hold(HOVER + [2.0, 0.0, 0.0]), 5.0)
+    x, t = trace.array("pos")[:, 0], trace.array("t_s")
+    assert t[np.argmax(x >= 1.8)] < 2.0
+    assert x.max() < 2.04
+    assert abs(x[-1] - 2.0) < 0.01
+
+
+def test_straight_leg_is_tracked_better_than_by_the_pid() -> None:
+    """Preview + the inner-loop model: on an accelerating leg the MPC's error is a fraction of the PID's."""
+    errors = {}
+    for name, ctl in (("pid", PidPositionController()), ("mpc", MpcPositionController())):
+        trace = fly_position(ctl, PointMassQuad(pos=HOVER.copy(), drag_per_s=0.3), LEG, 6.0)
+        errors[name] = np.abs(trace.array("pos") - trace.array("ref_pos")).max()
+    assert errors["mpc"] < 0.05
+    assert errors["mpc"] < 0.5 * errors["pid"]
+
+
+def test_preview_starts_the_manoeuvre_before_the_reference_moves() -> None:
+    mpc, pid = MpcPositionController(), PidPositionController()
+    ref = straight_leg(HOVER, [0.0, 1.0, 0.0], 2.0, 2.0, t_start_s=1.0)
+    t_before = 0.9  # the reference is still at rest
+    t_us = round(t_before * 1e6)
+    state = EstimatedState(time_us=t_us, pos_ned_m=HOVER.copy(), valid=True)
+    mpc.reset(state, None)
+    assert mpc.update(state, horizon(ref, t_us)).acc_cmd_ned_mps2[1] > 0.1
+    assert pid.update(state, horizon(ref, t_us)).acc_cmd_ned_mps2[1] == pytest.approx(0.0)
+
+
+def test_disturbance_and_model_errors_leave_no_steady_offset() -> None:
+    """Offset-free: heavier vehicle, other drag, a push by wind; the disturbance observer takes them up."""
+    mpc = MpcPositionController()
+    plant = PointMassQuad(
+        pos=HOVER.copy(), mass_kg=0.96, drag_per_s=0.1, force_ned_n=np.array([0.5, -0.4, 0.2])
+    )
+    trace = fly_position(mpc, plant, hold(HOVER), 8.0)
+    assert np.abs(trace.array("pos")[-1] - HOVER).max() < 0.005
+    assert mpc.fallbacks == 0
+
+
+def test_solution_respects_acceleration_and_rate_constraints() -> None:
+    """GIVEN a far target (every constraint active) THEN the plan stays inside the acceleration box and
+    the Δu bounds (the body-rate constraint), and the first move is within one call's rate bound."""
+    mpc = MpcPositionController()
+    plant = PointMassQuad(pos=HOVER.copy())
+    target = HOVER + [100.0, -100.0, -50.0]
+    for i in range(40):
+        t_us = i * 20_000
+        sp = mpc.update(plant.state(t_us), horizon(hold(target), t_us))
+        plan = mpc.last_plan
+        assert plan is not None and mpc.fallbacks == 0
+        tol = 1e-2  # OSQP stops at eps = 1e-3 on scaled residuals
+        assert (plan.u_mps2 >= mpc.u_min - tol).all() and (plan.u_mps2 <= mpc.u_max + tol).all()
+        assert np.abs(plan.du_mps2[1:, :2]).max() <= mpc.du_max_mps2 + tol
+        assert np.abs(plan.du_mps2[0, :2]).max() <= mpc.du_first_max_mps2 + tol
+        for _ in range(5):
+            plant.step(sp, 0.004)
+    assert np.abs(plan.u_mps2[:, :2]).max() == pytest.approx(mpc.u_max[0], abs=0.01)  # tilt bound reached
+    assert plan.u_mps2[:, 2].min() == pytest.approx(mpc.u_min[2], abs=0.01)  # thrust bound reached
+    assert sp.thrust_n <= mpc.thrust_vector.thrust_max_n + 1e-9
+
+
+def test_rate_constraint_bounds_the_command_change_between_calls() -> None:
+    mpc = MpcPositionController(MpcConfig(rate_max_dps=60.0))
+    plant = PointMassQuad(pos=HOVER.copy())
+    trace = fly_position(mpc, plant, hold(HOVER + [20.0, 0.0, 0.0]), 2.0)
+    acc_x = np.array([sp.acc_cmd_ned_mps2[0] for sp in trace.setpoints])
+    bound = GRAVITY_MPS2 * math.radians(60.0) / 50.0
+    # the applied command is the thrust vector's produced acceleration, within a few % of the plan's
+    assert np.abs(np.diff(acc_x)).max() <= bound * 1.1
+    assert np.abs(np.diff(acc_x)).max() >= bound * 0.9
+
+
+def test_short_or_coarser_reference_is_padded_or_resampled() -> None:
+    mpc = MpcPositionController(MpcConfig(horizon=40))
+    state = EstimatedState(time_us=0, pos_ned_m=HOVER.copy(), valid=True)
+    short = horizon(LEG, 0, rows=21)  # 1 s of reference for a 2 s horizon
+    assert finite(mpc.update(state, short)) and mpc.fallbacks == 0
+    coarse = horizon(LEG, 20_000, rows=21)
+    coarse.dt_s = 0.1
+    state.time_us = 20_000
+    assert finite(mpc.update(state, coarse)) and mpc.fallbacks == 0
+
+
+def test_tiny_time_budget_falls_back_to_pid_and_counts_it() -> None:
+    mpc = MpcPositionController(MpcConfig(budget_ms=0.1, max_iter=4000, eps=1e-6))
+    trace = fly_position(mpc, PointMassQuad(pos=HOVER.copy()), LEG, 2.0)
+    assert mpc.solve_failures > 0
+    assert mpc.fallbacks >= mpc.solve_failures
+    assert all(finite(sp) for sp in trace.setpoints)
+    assert np.abs(trace.array("pos") - trace.array("ref_pos")).max() < 0.2  # the PID flew it
+
+
+def test_iteration_limit_falls_back_and_counts_it() -> None:
+    mpc = MpcPositionController(MpcConfig(max_iter=10, eps=1e-6))
+    state = EstimatedState(time_us=0, pos_ned_m=HOVER.copy(), valid=True)
+    sp = mpc.update(state, horizon(hold(HOVER + [5.0, 0.0, 0.0]), 0))
+    assert mpc.solve_failures == 1 and mpc.fallbacks == 1
+    assert "maximum iterations" in mpc.last_status
+    expected = PidPositionController().update(state, horizon(hold(HOVER + [5.0, 0.0, 0.0]), 0))
+    np.testing.assert_allclose(sp.acc_cmd_ned_mps2, expected.acc_cmd_ned_mps2, atol=1e-9)
+
+
+@pytest.mark.parametrize("field", ["pos_ned_m", "vel_ned_mps", "acc_ned_mps2"])
+def test_nan_reference_falls_back_without_nan(field) -> None:
+    mpc = MpcPositionController()
+    state = EstimatedState(time_us=0, pos_ned_m=HOVER.copy(), valid=True)
+    ref = horizon(hold(HOVER), 0)
+    getattr(ref, field)[5, 1] = np.nan
+    assert finite(mpc.update(state, ref))
+    assert mpc.fallbacks == 1 and mpc.solve_failures == 0
+
+
+def test_nan_yaw_keeps_the_current_heading() -> None:
+    mpc = MpcPositionController()
+    state = EstimatedState(
+        time_us=0, pos_ned_m=HOVER.copy(), quat_wxyz=np.array([math.cos(0.3), 0, 0, math.sin(0.3)])
+    )
+    ref = horizon(hold(HOVER), 0)
+    ref.yaw_rad[:] = np.nan
+    sp = mpc.update(state, ref)
+    np.testing.assert_allclose(sp.quat_wxyz, state.quat_wxyz, atol=1e-9)
+
+
+@pytest.mark.parametrize("field", ["pos_ned_m", "vel_ned_mps"])
+def test_nan_state_is_rejected_and_counted(field) -> None:
+    mpc = MpcPositionController()
+    state = EstimatedState(time_us=0, pos_ned_m=HOVER.copy(), valid=True)
+    getattr(state, field)[2] = np.inf
+    sp = mpc.update(state, horizon(hold(HOVER), 0))
+    assert finite(sp) and mpc.fallbacks == 1
+    np.testing.assert_allclose(sp.quat_wxyz, [1, 0, 0, 0], atol=1e-12)
+
+
+def _steady_flight(ctl, plant, duration_s: float = 6.0):
+    return fly_position(ctl, plant, LEG, duration_s)
+
+
+@pytest.mark.parametrize("direction", ["pid_to_mpc", "mpc_to_pid"])
+def test_switch_in_steady_flight_is_bumpless(direction) -> None:
+    """GIVEN steady flight on a leg with a disturbance WHEN the other controller takes over with
+    reset(state, last) THEN the command moves by < 0.1 m/s² per step and tracking stays tight."""
+    plant = PointMassQuad(
+        pos=HOVER.copy(), mass_kg=0.9, drag_per_s=0.3, force_ned_n=np.array([0.3, 0.2, 0.0])
+    )
+    first, second = (PidPositionController(), MpcPositionController())
+    if direction == "mpc_to_pid":
+        first, second = second, first
+    before = _steady_flight(first, plant)
+    last = before.setpoints[-1]
+    t_us = round(6.0 * 50) * 20_000
+    second.reset(plant.state(t_us), last)
+    after = fly_position(second, plant, LEG, 2.0, t0_us=t_us)
+    acc = np.array([last.acc_cmd_ned_mps2] + [sp.acc_cmd_ned_mps2 for sp in after.setpoints])
+    assert np.abs(np.diff(acc, axis=0)).max() < 0.1
+    assert np.abs(after.array("pos") - after.array("ref_pos")).max() < 0.05
+
+
+def test_default_parameters_are_consistent() -> None:
+    cfg = MpcConfig()
+    assert cfg.horizon * cfg.dt_s >= 1.0
+    mpc = MpcPositionController(dataclasses.replace(cfg))
+    assert mpc.u_max[0] == pytest.approx(GRAVITY_MPS2 * math.tan(math.radians(35.0)))
+    assert mpc.du_max_mps2 == pytest.approx(GRAVITY_MPS2 * math.radians(cfg.rate_max_dps) * cfg.dt_s)
