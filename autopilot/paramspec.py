@@ -38,7 +38,9 @@ class ParamSpec:
         if not 0 < len(self.name) <= 16:
             raise ValueError(f"parameter name {self.name!r} must be 1-16 characters")
         if not self.min_value <= self.default <= self.max_value:
-            raise ValueError(f"{self.name}: default {self.default} outside [{self.min_value}, {self.max_value}]")
+            raise ValueError(
+                f"{self.name}: default {self.default} outside [{self.min_value}, {self.max_value}]"
+            )
 
     def accepts(self, value: float) -> bool:
         """True if ``value`` is finite, in range and (for INT32) whole."""

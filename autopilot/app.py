@@ -1,0 +1,192 @@
+"""The autopilot process: the flight core on the HIL link, the MAVLink services on the GCS/API links.
+
+Everything runs in one asyncio loop. Control, estimation and telemetry are driven by the plant's
+frames (simulated time); the ground-station heartbeat and the data-link timeout use the wall clock,
+as a ground station lives in real time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import signal
+
+from autopilot.command_handlers import FlightCommands
+from autopilot.estimation.config import EkfConfig
+from autopilot.flight import CONTROL_CONFIGS, FlightCore, Motors
+from autopilot.hil import GeodeticOrigin, HilLink
+from autopilot.navigation.config import CONFIG_CLASSES as NAVIGATION_CONFIGS
+from autopilot.navigation.config import ControllerType
+from autopilot.navigation.events import (
+    ArmedChanged,
+    Event,
+    ItemReached,
+    MissionCurrentChanged,
+    ModeChanged,
+)
+from autopilot.navigation.events import StatusText as StatusEvent
+from autopilot.paramspec import specs_of
+from autopilot.services.commands import CommandServer
+from autopilot.services.failsafe_config import FailsafeConfig
+from autopilot.services.identity import autopilot_version_message
+from autopilot.services.links import LinkSet
+from autopilot.services.missions import MissionServer, MissionStore
+from autopilot.services.params import ParamServer, ParamStore
+from autopilot.services.statustext import StatusText
+from autopilot.services.streams import StreamScheduler
+from autopilot.telemetry import Telemetry
+from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
+from flightkit.airframe import load_airframe
+from flightkit.cli import READY_MARKER
+from flightkit.transport import mavlink
+
+log = logging.getLogger("autopilot")
+
+CONFIG_CLASSES = (*NAVIGATION_CONFIGS, *CONTROL_CONFIGS, EkfConfig, FailsafeConfig)
+"""Every config dataclass whose fields are parameters, in the order the parameter list shows them."""
+
+HEARTBEAT_PERIOD_S = 1.0
+MISSION_MODE_ACTIVE, MISSION_MODE_SUSPENDED = 1, 2
+
+
+class Autopilot:
+    """One vehicle: services, flight core and the links between them."""
+
+    def __init__(self, opts: argparse.Namespace, links: LinkSet) -> None:
+        self.links = links
+        self.text = StatusText(links)
+        specs = [spec for cls in CONFIG_CLASSES for spec in specs_of(cls)]
+        self.params = ParamStore(specs, opts.state_dir)
+        controller = ControllerType.MPC if opts.controller == "mpc" else ControllerType.PID
+        self.params.set("CTRL_TYPE", controller.value)
+        self.param_server = ParamServer(links, self.params, self.text)
+        self.core = FlightCore(self.params.values(), load_airframe())
+        self.commander = self.core.commander
+        self.missions = MissionStore(opts.state_dir)
+        self.mission_server = MissionServer(links, self.missions, self.text)
+        self.commands = CommandServer(links, self.text)
+        self.streams = StreamScheduler(links)
+        self.telemetry = Telemetry(self.core, links)
+        self._reporting_progress = False
+        self._wire(opts)
+
+    def _wire(self, opts: argparse.Namespace) -> None:
+        FlightCommands(self.commander).register(self.commands)
+        self.mission_server.register_commands(self.commands)
+        self.telemetry.register(self.streams)
+        self.streams.add(
+            mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, self.mission_server.mission_current_message, 1.0
+        )
+        self.streams.add(
+            mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+            lambda: autopilot_version_message(self.param_server.encoding),
+        )
+        self.streams.register_commands(self.commands)
+        self.params.add_listener(lambda name, value: self.core.apply_parameters(self.params.values(), name))
+        self.missions.add_items_listener(lambda items: self.commander.set_mission(list(items)))
+        self.missions.add_current_listener(self._on_store_current)
+        self.commander.set_mission(list(self.missions.items))
+        self.core.on_events = self._on_events
+
+    def _on_store_current(self, seq: int) -> None:
+        """A ground station set the current item (not the commander reporting its progress)."""
+        if not self._reporting_progress and seq != self.commander.mission_current_seq:
+            self.commander.set_mission_current(seq)
+
+    def _on_events(self, events: list[Event]) -> None:
+        for event in events:
+            if isinstance(event, StatusEvent):
+                self.text.send(int(event.severity), event.text)
+                log.info("%s", event.text)
+            elif isinstance(event, ItemReached):
+                self.mission_server.item_reached(event.seq)
+            elif isinstance(event, MissionCurrentChanged):
+                self._reporting_progress = True
+                try:
+                    self.missions.set_current(event.seq)
+                finally:
+                    self._reporting_progress = False
+                mode = self.commander.mode
+                active = mode.main == 4 and mode.sub == 4  # AUTO.MISSION
+                self.mission_server.set_mission_state(
+                    event.mission_state, MISSION_MODE_ACTIVE if active else MISSION_MODE_SUSPENDED
+                )
+            elif isinstance(event, ModeChanged | ArmedChanged):
+                self.send_heartbeat()
+                log.info("%s", event)
+
+    def on_origin(self, origin: GeodeticOrigin) -> None:
+        """Home is the EKF origin: the first 3D GPS fix."""
+        self.commander.set_home(origin.lat_deg, origin.lon_deg, origin.alt_m)
+        home = self.telemetry.home_position()
+        if home is not None:
+            self.links.send(home)
+
+    def on_truth(self, msg: mavlink.MAVLink_hil_state_quaternion_message) -> None:
+        """Keep the plant's truth for the relay stream."""
+        self.telemetry.truth = msg
+
+    # -- hil.FrameHandler ----------------------------------------------------------------------------
+
+    def on_gps(self, gps: GpsSample) -> None:
+        """A GPS fix for the flight core."""
+        self.core.on_gps(gps)
+
+    def on_imu_frame(
+        self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
+    ) -> tuple[Motors, bool]:
+        """The flight core's frame, then link health and the telemetry streams due now."""
+        result = self.core.on_imu_frame(imu, baro, mag)
+        age_s = self.links.gcs_heartbeat_age_s()  # inf: no ground station yet, nothing to lose
+        self.core.gcs_link_ok = age_s == float("inf") or age_s < self.params.get("COM_DL_LOSS_T")
+        self.streams.tick(imu.time_us)
+        return result
+
+    def send_heartbeat(self) -> None:
+        """HEARTBEAT: quadrotor, generic autopilot with PX4's custom-mode encoding."""
+        commander = self.commander
+        base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if commander.armed:
+            base_mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        status = mavlink.MAV_STATE_ACTIVE if commander.armed else mavlink.MAV_STATE_STANDBY
+        self.links.send(
+            mavlink.MAVLink_heartbeat_message(
+                mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, base_mode,
+                commander.custom_mode, status, 3,
+            )
+        )
+
+    async def heartbeat_loop(self) -> None:
+        """1 Hz wall-clock HEARTBEAT to every ground-station link."""
+        while True:
+            self.send_heartbeat()
+            await asyncio.sleep(HEARTBEAT_PERIOD_S)
+
+
+async def run(opts: argparse.Namespace) -> None:
+    """Run the autopilot until SIGINT or SIGTERM."""
+    links = await LinkSet.open([*opts.gcs, *opts.api], system_id=opts.sysid, component_id=1)
+    app = Autopilot(opts, links)
+    hil = HilLink(opts.sim, opts.sysid, app, app.on_truth, app.on_origin)
+    await hil.open()
+    heartbeat = asyncio.create_task(app.heartbeat_loop())
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    log.info(
+        "%s sim %s:%d, links %s, controller %s, %d parameters", READY_MARKER, opts.sim.host, opts.sim.port,
+        " ".join(str(a) for a in [*opts.gcs, *opts.api]), app.core.controller_name, len(app.params),
+    )
+    try:
+        await stop.wait()
+    finally:
+        heartbeat.cancel()
+        hil.close()
+        links.close()
+        stats = links.stats
+        log.info(
+            "stopped at sim time %.2f s: %d frames, %d repeated, %d malformed datagrams dropped",
+            max(hil.time_us, 0) * 1e-6, hil.frames_run, hil.frames_repeated, stats.malformed_dropped,
+        )

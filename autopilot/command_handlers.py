@@ -1,0 +1,107 @@
+"""MAVLink commands of the flight logic: each decodes a :class:`CommandRequest` and calls the commander.
+
+Altitudes follow PX4: in COMMAND_LONG and in global frames, param7 is AMSL; in the
+GLOBAL_RELATIVE_ALT frames of COMMAND_INT it is relative to home.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from autopilot.navigation.commander import Commander
+from autopilot.navigation.events import CommandOutcome
+from autopilot.navigation.modes import decode_set_mode
+from autopilot.services.commands import CommandRequest, CommandResult, CommandServer
+from flightkit.transport import mavlink
+
+FORCE_DISARM_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that forces a disarm in the air
+_RELATIVE_FRAMES = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
+
+
+def _result(outcome: CommandOutcome) -> CommandResult:
+    if outcome.accepted:
+        return CommandResult.accepted()
+    if outcome.result == "TEMPORARILY_REJECTED":
+        return CommandResult.temporarily_rejected(outcome.reason)
+    if outcome.result == "FAILED":
+        return CommandResult.failed(outcome.reason)
+    return CommandResult.denied(outcome.reason)
+
+
+class FlightCommands:
+    """Handlers binding MAVLink commands to one :class:`Commander`."""
+
+    def __init__(self, commander: Commander) -> None:
+        self.commander = commander
+
+    def register(self, server: CommandServer) -> None:
+        """Register every flight command with ``server``."""
+        table: dict[int, Callable[[CommandRequest], CommandResult]] = {
+            mavlink.MAV_CMD_COMPONENT_ARM_DISARM: self.arm_disarm,
+            mavlink.MAV_CMD_NAV_TAKEOFF: self.takeoff,
+            mavlink.MAV_CMD_NAV_LAND: self.land,
+            mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: self.return_to_launch,
+            mavlink.MAV_CMD_DO_SET_MODE: self.set_mode,
+            mavlink.MAV_CMD_MISSION_START: self.mission_start,
+            mavlink.MAV_CMD_DO_REPOSITION: self.reposition,
+            mavlink.MAV_CMD_DO_CHANGE_SPEED: self.change_speed,
+        }
+        for command, handler in table.items():
+            server.register(command, handler)
+
+    def _height_above_home_m(self, request: CommandRequest) -> float:
+        alt = request.params[6]
+        if not math.isfinite(alt) or request.frame in _RELATIVE_FRAMES:
+            return alt
+        home = self.commander.home
+        return alt - home[2] if home is not None else math.nan
+
+    def _alt_amsl_m(self, request: CommandRequest) -> float:
+        alt = request.params[6]
+        home = self.commander.home
+        if math.isfinite(alt) and request.frame in _RELATIVE_FRAMES and home is not None:
+            return alt + home[2]
+        return alt
+
+    def arm_disarm(self, request: CommandRequest) -> CommandResult:
+        """COMPONENT_ARM_DISARM: param1 1 arm / 0 disarm, param2 21196 forces."""
+        if request.params[0] == 1.0:
+            return _result(self.commander.arm())
+        if request.params[0] == 0.0:
+            return _result(self.commander.disarm(force=request.params[1] == FORCE_DISARM_MAGIC))
+        return CommandResult.denied(f"param1 {request.params[0]} is neither 0 (disarm) nor 1 (arm)")
+
+    def takeoff(self, request: CommandRequest) -> CommandResult:
+        """NAV_TAKEOFF: param7 altitude (NaN: MIS_TAKEOFF_ALT)."""
+        height_m = self._height_above_home_m(request)
+        return _result(self.commander.takeoff(None if math.isnan(height_m) else height_m))
+
+    def land(self, request: CommandRequest) -> CommandResult:
+        """NAV_LAND where the vehicle is."""
+        return _result(self.commander.land())
+
+    def return_to_launch(self, request: CommandRequest) -> CommandResult:
+        """NAV_RETURN_TO_LAUNCH."""
+        return _result(self.commander.return_to_launch())
+
+    def set_mode(self, request: CommandRequest) -> CommandResult:
+        """DO_SET_MODE in PX4's custom-mode encoding (param2 main mode, param3 sub mode)."""
+        try:
+            mode = decode_set_mode(*request.params[:3])
+        except ValueError as exc:
+            return CommandResult.denied(str(exc))
+        return _result(self.commander.set_mode(mode.main, mode.sub))
+
+    def mission_start(self, request: CommandRequest) -> CommandResult:
+        """MISSION_START from item param1 (0 or NaN: the first)."""
+        first = request.params[0]
+        return _result(self.commander.start_mission(int(first) if math.isfinite(first) else 0))
+
+    def reposition(self, request: CommandRequest) -> CommandResult:
+        """DO_REPOSITION to param5/6 lat/lon (NaN: here) and param7 altitude."""
+        return _result(self.commander.reposition(request.lat_deg, request.lon_deg, self._alt_amsl_m(request)))
+
+    def change_speed(self, request: CommandRequest) -> CommandResult:
+        """DO_CHANGE_SPEED: param2 horizontal speed (m/s; -1 no change, -2 default)."""
+        return _result(self.commander.change_speed(request.params[1]))

@@ -1,0 +1,194 @@
+"""The flight core: estimator, commander and control loops run frame by frame on simulated time.
+
+No sockets: :class:`autopilot.hil.HilLink` hands it every IMU frame and sends its motor commands
+back; the app reads its attributes for telemetry. Per 250 Hz IMU frame:
+
+1. EKF prediction, then the GPS / baro / magnetometer updates that arrived with the frame;
+2. at 50 Hz: commander (modes, mission, land detector, failsafes), reference horizon, and the
+   position controller chosen by ``CTRL_TYPE`` (PID or MPC; both give an attitude + thrust setpoint);
+3. attitude P → rate PID → control allocation (the inverse of eq 10) → four motor commands.
+
+Disarmed: motors 0. Armed on the ground (before a launch, after a touchdown): motors at idle and
+the controllers held in reset, so nothing winds up before liftoff.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Mapping
+
+from autopilot.control.allocation import AllocationConfig, ControlAllocator
+from autopilot.control.attitude import AttitudeConfig, AttitudeController
+from autopilot.control.interface import PositionController
+from autopilot.control.mpc_position import MpcConfig, MpcPositionController
+from autopilot.control.pid_position import PidPositionConfig, PidPositionController
+from autopilot.control.rate import RateConfig, RateController
+from autopilot.control.thrust_vector import ThrustVectorConfig
+from autopilot.estimation.config import EkfConfig
+from autopilot.estimation.ekf import NavigationEkf
+from autopilot.navigation.arming import VehicleHealth
+from autopilot.navigation.commander import Commander
+from autopilot.navigation.config import ControllerType, LandDetectorConfig, NavigationConfig
+from autopilot.navigation.events import Event
+from autopilot.paramspec import config_from_values, specs_of
+from autopilot.topics import (
+    AttitudeThrustSetpoint,
+    BaroSample,
+    EstimatedState,
+    GpsSample,
+    ImuSample,
+    MagSample,
+    RateThrustSetpoint,
+    ReferenceHorizon,
+)
+from flightkit.airframe import Airframe
+from flightkit.simclock import RateSchedule
+
+log = logging.getLogger("autopilot.flight")
+
+POSITION_RATE_HZ = 50.0
+SENSOR_TIMEOUT_US = 1_000_000  # a sensor silent this long (sim time) counts as missing
+CONTROL_CONFIGS = (
+    PidPositionConfig, MpcConfig, ThrustVectorConfig, AttitudeConfig, RateConfig, AllocationConfig
+)
+"""Config classes the control loops are built from (rebuilt when one of their parameters changes)."""
+_CONTROL_PARAMS = {spec.name for cls in CONTROL_CONFIGS for spec in specs_of(cls)}
+_NAVIGATION_PARAMS = {spec.name for cls in (NavigationConfig, LandDetectorConfig) for spec in specs_of(cls)}
+_LANDED_ON_GROUND = 1  # MAV_LANDED_STATE_ON_GROUND
+
+Motors = tuple[float, float, float, float]
+_MOTORS_OFF: Motors = (0.0, 0.0, 0.0, 0.0)
+
+
+class FlightCore:
+    """Estimation, navigation and control of one vehicle (implements ``hil.FrameHandler``)."""
+
+    def __init__(self, values: Mapping[str, float], airframe: Airframe) -> None:
+        self.airframe = airframe
+        self.ekf = NavigationEkf(config_from_values(EkfConfig, values))
+        self.commander = Commander(
+            config_from_values(NavigationConfig, values), config_from_values(LandDetectorConfig, values)
+        )
+        self.gcs_link_ok = True
+        self.on_events: Callable[[list[Event]], None] = lambda events: None
+        self.state = EstimatedState(time_us=0)
+        self.reference: ReferenceHorizon | None = None
+        self.attitude_sp: AttitudeThrustSetpoint | None = None
+        self.rate_sp: RateThrustSetpoint | None = None
+        self.motors: Motors = _MOTORS_OFF
+        self.last_gps: GpsSample | None = None
+        self._pending_gps: GpsSample | None = None
+        self._last_baro_us = self._last_mag_us = -SENSOR_TIMEOUT_US
+        self._position_schedule = RateSchedule(POSITION_RATE_HZ)
+        self._flying = False
+        self._build_controllers(values)
+
+    # -- configuration ------------------------------------------------------------------------------
+
+    def _build_controllers(self, values: Mapping[str, float]) -> None:
+        pid_cfg, mpc_cfg, thrust_cfg, att_cfg, rate_cfg, alloc_cfg = (
+            config_from_values(cls, values) for cls in CONTROL_CONFIGS
+        )
+        self.pid = PidPositionController(pid_cfg, thrust_cfg, self.airframe)
+        self.mpc = MpcPositionController(mpc_cfg, pid_cfg, thrust_cfg, self.airframe)
+        self.attitude = AttitudeController(att_cfg)
+        self.rate = RateController(rate_cfg, self.airframe)
+        self.allocator = ControlAllocator(alloc_cfg, self.airframe)
+        self._idle_motors: Motors = (alloc_cfg.cmd_min,) * 4  # type: ignore[assignment]
+        self.controller.reset(self.state, self.attitude_sp if self._flying else None)
+
+    def apply_parameters(self, values: Mapping[str, float], changed: str) -> None:
+        """Take a parameter change into use (EKF settings apply at the next start)."""
+        if changed in _CONTROL_PARAMS:
+            self._build_controllers(values)
+        elif changed in _NAVIGATION_PARAMS:
+            previous = self.controller
+            self.commander.update_config(
+                config_from_values(NavigationConfig, values), config_from_values(LandDetectorConfig, values)
+            )
+            if self.controller is not previous:  # CTRL_TYPE: bumpless take-over from the last command
+                self.controller.reset(self.state, self.attitude_sp if self._flying else None)
+                log.info("position controller: %s", self.controller_name)
+
+    @property
+    def controller(self) -> PositionController:
+        """The position controller ``CTRL_TYPE`` selects."""
+        return self.mpc if self.commander.config.controller_type == ControllerType.MPC else self.pid
+
+    @property
+    def controller_name(self) -> str:
+        """``mpc`` or ``pid``."""
+        return "mpc" if self.controller is self.mpc else "pid"
+
+    # -- health -------------------------------------------------------------------------------------
+
+    def health(self) -> VehicleHealth:
+        """What the pre-arm checks and failsafes read now."""
+        t = self.state.time_us
+        gps = self.last_gps
+        gps_ok = gps is not None and gps.fix_type >= 3 and t - gps.time_us < SENSOR_TIMEOUT_US
+        sensors_ok = t - self._last_baro_us < SENSOR_TIMEOUT_US and t - self._last_mag_us < SENSOR_TIMEOUT_US
+        return VehicleHealth(self.ekf.health.healthy, gps_ok, sensors_ok, self.gcs_link_ok)
+
+    # -- the frame ----------------------------------------------------------------------------------
+
+    def on_gps(self, gps: GpsSample) -> None:
+        """Keep a GPS fix for the next IMU frame."""
+        self._pending_gps = gps
+        self.last_gps = gps
+
+    def on_imu_frame(
+        self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
+    ) -> tuple[Motors, bool]:
+        """One 250 Hz frame; the motor commands and whether armed."""
+        ekf = self.ekf
+        ekf.predict(imu)
+        if self._pending_gps is not None:
+            ekf.fuse_gps(self._pending_gps)
+            self._pending_gps = None
+        if baro is not None:
+            self._last_baro_us = baro.time_us
+            ekf.fuse_baro(baro)
+        if mag is not None:
+            self._last_mag_us = mag.time_us
+            ekf.fuse_mag(mag)
+        self.state = state = ekf.state()
+        t_us = imu.time_us
+        if self._position_schedule.due(t_us):
+            self._position_step(t_us, state)
+        commander = self.commander
+        if not commander.armed:
+            self.motors = _MOTORS_OFF
+        elif not self._flying or self.attitude_sp is None:
+            self.motors = self._idle_motors
+        else:
+            self.rate_sp = self.attitude.update(state, self.attitude_sp)
+            allocation = self.allocator.allocate(self.rate.update(state, self.rate_sp))
+            self.rate.set_saturation(allocation.saturation_positive, allocation.saturation_negative)
+            c = allocation.commands
+            self.motors = (float(c[0]), float(c[1]), float(c[2]), float(c[3]))
+        return self.motors, commander.armed
+
+    def _position_step(self, t_us: int, state: EstimatedState) -> None:
+        commander = self.commander
+        thrust_fraction = (
+            self.attitude_sp.thrust_n / self.airframe.max_thrust_n
+            if self._flying and self.attitude_sp is not None else 0.0
+        )
+        commander.update(t_us, state, self.health(), thrust_fraction)
+        events = commander.pop_events()
+        if events:
+            self.on_events(events)
+        flying = commander.armed and commander.landed_state != _LANDED_ON_GROUND
+        if flying and not self._flying:
+            self.controller.reset(state, None)
+            self.rate.reset()
+        self._flying = flying
+        mpc = self.mpc
+        self.reference = ref = commander.reference(t_us, mpc.dt_s, mpc.n)
+        if flying:
+            self.attitude_sp = self.controller.update(state, ref)
+        else:
+            self.attitude_sp = None
+            self.rate_sp = None
+

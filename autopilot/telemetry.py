@@ -1,0 +1,190 @@
+"""Telemetry: the messages ground stations read, built from the flight core on request of the
+stream scheduler (rates in simulated time, shared/CONTRACT.md "Telemetry").
+
+``time_boot_ms`` is simulated time since the plant started (the same zero as HIL ``time_usec``), so
+every stream and the relayed truth share one clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from autopilot.flight import FlightCore
+from autopilot.services.links import LinkSet
+from autopilot.services.streams import StreamScheduler
+from flightkit.frames import euler_from_quat, ned_to_geodetic
+from flightkit.transport import mavlink
+
+M = mavlink
+
+_SENSORS = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | M.MAV_SYS_STATUS_SENSOR_GPS
+)
+_CONTROL = (
+    M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | M.MAV_SYS_STATUS_AHRS
+)
+_POSITION_TARGET_MASK = M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+_ATTITUDE_TARGET_MASK = 0  # body rates, thrust and attitude all given
+_PWM_MIN_US, _PWM_MAX_US = 1000, 2000
+
+
+class Telemetry:
+    """Builders of every telemetry stream, reading one :class:`FlightCore`."""
+
+    def __init__(self, core: FlightCore, links: LinkSet) -> None:
+        self.core = core
+        self.links = links
+        self.truth: M.MAVLink_hil_state_quaternion_message | None = None
+
+    def register(self, streams: StreamScheduler) -> None:
+        """Add every stream at its contract rate (Hz, simulated time)."""
+        table: list[tuple[int, Callable[[], M.MAVLink_message | None], float]] = [
+            (M.MAVLINK_MSG_ID_SYS_STATUS, self.sys_status, 1.0),
+            (M.MAVLINK_MSG_ID_ATTITUDE, self.attitude, 20.0),
+            (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self.local_position_ned, 10.0),
+            (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, self.global_position_int, 10.0),
+            (M.MAVLINK_MSG_ID_GPS_RAW_INT, self.gps_raw_int, 5.0),
+            (M.MAVLINK_MSG_ID_VFR_HUD, self.vfr_hud, 4.0),
+            (M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, self.extended_sys_state, 2.0),
+            (M.MAVLINK_MSG_ID_HOME_POSITION, self.home_position, 0.5),
+            (M.MAVLINK_MSG_ID_ATTITUDE_TARGET, self.attitude_target, 20.0),
+            (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, self.position_target_local_ned, 10.0),
+            (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, self.servo_output_raw, 10.0),
+            (M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, self.relayed_truth, 25.0),
+        ]
+        for msg_id, builder, rate_hz in table:
+            streams.add(msg_id, builder, rate_hz)
+
+    @property
+    def _time_boot_ms(self) -> int:
+        return max(self.core.state.time_us, 0) // 1000
+
+    def sys_status(self) -> M.MAVLink_sys_status_message:
+        """Sensors present / enabled / healthy, the pre-arm bit, and link errors."""
+        core = self.core
+        health = core.health()
+        ekf = core.ekf.health
+        healthy = 0
+        if not ekf.imu_timed_out:
+            healthy |= M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        if health.sensors_present:
+            healthy |= M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+        if health.gps_fix_ok:
+            healthy |= M.MAV_SYS_STATUS_SENSOR_GPS
+        if health.ekf_healthy:
+            healthy |= _CONTROL
+        present = _SENSORS | _CONTROL | M.MAV_SYS_STATUS_PREARM_CHECK
+        if core.commander.prearm_ok:
+            healthy |= M.MAV_SYS_STATUS_PREARM_CHECK
+        stats = self.links.stats
+        return M.MAVLink_sys_status_message(
+            present, present, healthy, 0, 12600, -1, -1,
+            min(int(stats.drop_rate * 10000), 10000), min(stats.malformed_dropped, 65535), 0, 0, 0, 0,
+        )
+
+    def attitude(self) -> M.MAVLink_attitude_message:
+        """Estimated Euler angles (rad) and body rates (rad/s)."""
+        s = self.core.state
+        roll, pitch, yaw = euler_from_quat(s.quat_wxyz)
+        w = s.rates_frd_rps
+        return M.MAVLink_attitude_message(self._time_boot_ms, roll, pitch, yaw, w[0], w[1], w[2])
+
+    def local_position_ned(self) -> M.MAVLink_local_position_ned_message:
+        """Estimated NED position (m) and velocity (m/s) around home."""
+        s = self.core.state
+        p, v = s.pos_ned_m, s.vel_ned_mps
+        return M.MAVLink_local_position_ned_message(self._time_boot_ms, p[0], p[1], p[2], v[0], v[1], v[2])
+
+    def global_position_int(self) -> M.MAVLink_global_position_int_message | None:
+        """Estimated position as lat/lon degE7, alt mm AMSL and above home, velocity cm/s."""
+        home = self.core.commander.home
+        if home is None:
+            return None
+        s = self.core.state
+        lat, lon, alt = ned_to_geodetic(s.pos_ned_m, *home)
+        v = s.vel_ned_mps
+        yaw_deg = math.degrees(euler_from_quat(s.quat_wxyz)[2]) % 360.0
+        return M.MAVLink_global_position_int_message(
+            self._time_boot_ms, round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
+            round(-s.pos_ned_m[2] * 1000), round(v[0] * 100), round(v[1] * 100), round(v[2] * 100),
+            round(yaw_deg * 100),
+        )
+
+    def gps_raw_int(self) -> M.MAVLink_gps_raw_int_message | None:
+        """The last GPS fix as the receiver gave it."""
+        gps, home = self.core.last_gps, self.core.commander.home
+        if gps is None or home is None:
+            return None
+        lat, lon, alt = ned_to_geodetic(gps.pos_ned_m, *home)
+        vn, ve = float(gps.vel_ned_mps[0]), float(gps.vel_ned_mps[1])
+        cog_cdeg = round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100)
+        return M.MAVLink_gps_raw_int_message(
+            gps.time_us, gps.fix_type, round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
+            round(gps.eph_m * 100), round(gps.epv_m * 100), round(math.hypot(vn, ve) * 100), cog_cdeg,
+            gps.satellites,
+        )
+
+    def vfr_hud(self) -> M.MAVLink_vfr_hud_message:
+        """Speeds (m/s), heading (deg), throttle (%), altitude AMSL (m), climb (m/s)."""
+        core = self.core
+        s = core.state
+        v = s.vel_ned_mps
+        ground_speed = math.hypot(v[0], v[1])
+        heading = round(math.degrees(euler_from_quat(s.quat_wxyz)[2]) % 360.0)
+        throttle = round(100 * sum(core.motors) / 4)
+        home = core.commander.home
+        alt_amsl = (home[2] if home else 0.0) - float(s.pos_ned_m[2])
+        return M.MAVLink_vfr_hud_message(ground_speed, ground_speed, heading, throttle, alt_amsl, -v[2])
+
+    def extended_sys_state(self) -> M.MAVLink_extended_sys_state_message:
+        """Landed state (MAV_LANDED_STATE)."""
+        landed_state = self.core.commander.landed_state
+        return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed_state)
+
+    def home_position(self) -> M.MAVLink_home_position_message | None:
+        """Home (the local NED origin); None before the first GPS fix."""
+        home = self.core.commander.home
+        if home is None:
+            return None
+        lat, lon, alt = home
+        return M.MAVLink_home_position_message(
+            round(lat * 1e7), round(lon * 1e7), round(alt * 1000), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
+            0.0, 0.0, 0.0, self.core.state.time_us,
+        )
+
+    def attitude_target(self) -> M.MAVLink_attitude_target_message | None:
+        """The controller output: desired attitude, body rates (rad/s), thrust (0…1 of max)."""
+        core = self.core
+        att, rate = core.attitude_sp, core.rate_sp
+        if att is None or rate is None:
+            return None
+        w = rate.rates_frd_rps
+        return M.MAVLink_attitude_target_message(
+            self._time_boot_ms, _ATTITUDE_TARGET_MASK, [float(x) for x in att.quat_wxyz], w[0], w[1], w[2],
+            att.thrust_n / core.airframe.max_thrust_n,
+        )
+
+    def position_target_local_ned(self) -> M.MAVLink_position_target_local_ned_message | None:
+        """The reference now: NED position, velocity, acceleration, yaw."""
+        ref = self.core.reference
+        if ref is None:
+            return None
+        p, v, a = ref.pos_ned_m[0], ref.vel_ned_mps[0], ref.acc_ned_mps2[0]
+        return M.MAVLink_position_target_local_ned_message(
+            self._time_boot_ms, M.MAV_FRAME_LOCAL_NED, _POSITION_TARGET_MASK,
+            p[0], p[1], p[2], v[0], v[1], v[2], a[0], a[1], a[2], float(ref.yaw_rad[0]), 0.0,
+        )
+
+    def servo_output_raw(self) -> M.MAVLink_servo_output_raw_message:
+        """Motor commands as PWM µs (1000 = 0, 2000 = full rotor speed)."""
+        pwm = [round(_PWM_MIN_US + c * (_PWM_MAX_US - _PWM_MIN_US)) for c in self.core.motors]
+        return M.MAVLink_servo_output_raw_message(self.core.state.time_us, 0, *pwm, 0, 0, 0, 0)
+
+    def relayed_truth(self) -> M.MAVLink_hil_state_quaternion_message | None:
+        """The plant's newest ground truth, passed on unchanged (never used by the estimator)."""
+        return self.truth
