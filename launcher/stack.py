@@ -95,7 +95,9 @@ class Stack:
 
         Raises :class:`ComponentError` if the plant or the autopilot exits first.
         """
-        gcs = Component("gcs", "gcs", [*args, "--connect", self.gcs_url], self.run_dir / "gcs.log", self.echo_gcs)
+        gcs = Component(
+            "gcs", "gcs", [*args, "--connect", self.gcs_url], self.run_dir / "gcs.log", self.echo_gcs
+        )
         self.components.append(gcs)
         await gcs.start()
         return await self.watch(asyncio.ensure_future(gcs.wait()))
