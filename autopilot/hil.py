@@ -11,6 +11,7 @@ with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``. A
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,11 +30,14 @@ _ACCEL_GYRO_BITS = 0x3F
 _MAG_BITS = 0x1C0
 _PRESSURE_ALT_BIT = 0x800
 _LOCKSTEP_FLAG = 1
+ORIGIN_FIXES = 50
+"""3D fixes averaged into the origin (5 s at 10 Hz): one fix would put the whole local frame off by
+its noise (0.35 m per axis, 0.8 m vertically); the mean of 50 is off by a seventh of that."""
 
 
 @dataclass(frozen=True)
 class GeodeticOrigin:
-    """The local NED origin (home): the first 3D GPS fix."""
+    """The local NED origin (home): the mean of the first :data:`ORIGIN_FIXES` 3D GPS fixes."""
 
     lat_deg: float
     lon_deg: float
@@ -69,6 +73,7 @@ class HilLink:
         self.on_truth = on_truth
         self.on_origin = on_origin
         self.origin: GeodeticOrigin | None = None
+        self._origin_fixes: list[tuple[float, float, float]] = []
         self.link: MavlinkUdp | None = None
         self.frames_run = 0
         self.frames_repeated = 0
@@ -115,8 +120,12 @@ class HilLink:
         if self.origin is None:
             if msg.fix_type < 3:
                 return
-            self.origin = GeodeticOrigin(lat_deg, lon_deg, alt_m)
-            log.info("origin (home) set at %.7f, %.7f, %.2f m AMSL", lat_deg, lon_deg, alt_m)
+            self._origin_fixes.append((lat_deg, lon_deg, alt_m))
+            if len(self._origin_fixes) < ORIGIN_FIXES:
+                return
+            self.origin = GeodeticOrigin(*np.mean(self._origin_fixes, axis=0).tolist())
+            log.info("origin (home) set at %.7f, %.7f, %.2f m AMSL (mean of %d fixes)",
+                     *dataclasses.astuple(self.origin), ORIGIN_FIXES)
             self.on_origin(self.origin)
         o = self.origin
         self.handler.on_gps(

@@ -16,11 +16,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flightkit.airframe import Airframe
-from flightkit.frames import ned_to_geodetic
+from flightkit.frames import GRAVITY_MPS2, ned_to_geodetic
 from flightkit.simclock import USEC_PER_S, RateSchedule
 from sitl.dynamics import MotorCommands, PlantState, QuadrotorModel
 from sitl.ground import HARD_LANDING_SPEED_MPS
 from sitl.hil_messages import UPDATED_ACCEL, UPDATED_BARO, UPDATED_GYRO, UPDATED_MAG, HilEncoder
+from sitl.rotation import Vec3, ned_to_body
 from sitl.sensors.baro import BaroConfig, Barometer, isa_density_ratio
 from sitl.sensors.gps import Gps, GpsConfig
 from sitl.sensors.imu import Imu, ImuConfig
@@ -107,6 +108,7 @@ class Plant:
         self.encoder = HilEncoder()
         self.touchdowns = 0
         self.hard_landings = 0
+        self._frame_mean: tuple[Vec3, Vec3] | None = None  # what the IMU integrated over the last frame
 
     @property
     def time_s(self) -> float:
@@ -132,7 +134,13 @@ class Plant:
             datagrams.append(
                 self.encoder.state_quaternion(t, s, lat_lon_alt, specific_force, airspeed, indicated)
             )
-        imu = self.imu.sample(specific_force, s.rates_frd_rps)
+        if self._frame_mean is None:
+            imu = self.imu.sample(specific_force, s.rates_frd_rps)
+        else:
+            accel_ned, rates_frd = self._frame_mean
+            imu = self.imu.sample(
+                ned_to_body(s.quat_wxyz, (accel_ned[0], accel_ned[1], accel_ned[2] - GRAVITY_MPS2)), rates_frd
+            )
         updated = UPDATED_ACCEL | UPDATED_GYRO
         if self._mag_due.due(t):
             self._mag_frd_gauss = self.mag.sample(s.quat_wxyz)
@@ -146,7 +154,7 @@ class Plant:
     def advance(self, commands: MotorCommands) -> None:
         """Hold the normalised motor commands (each in [0, 1]) for one frame period."""
         step, wind, dt_s = self.model.step, self.wind, self._dt_s
-        state = self.state
+        start = state = self.state
         for _ in range(self._steps_per_frame):
             new = step(state, commands, dt_s, wind.advance())
             if new.on_ground and not state.on_ground:
@@ -154,6 +162,7 @@ class Plant:
             state = new
         self.state = state
         self.time_us += self.frame_period_us
+        self._frame_mean = frame_mean_motion(start, state, self.frame_period_us / USEC_PER_S)
 
     def _touched_down(self, speed_mps: float) -> None:
         self.touchdowns += 1
@@ -163,3 +172,25 @@ class Plant:
                         HARD_LANDING_SPEED_MPS)
         else:
             log.info("touchdown at t=%.3f s: %.2f m/s", self.time_s, speed_mps)
+
+
+def frame_mean_motion(start: PlantState, end: PlantState, period_s: float) -> tuple[Vec3, Vec3]:
+    """Mean kinematic acceleration (NED, m/s²) and mean body rate (FRD, rad/s) between two states.
+
+    An integrating IMU reports these (delta velocity and delta angle over its sample period), so a
+    touchdown, which stops and levels the vehicle within one physics step, is felt as it happens.
+    """
+    v0, v1 = start.vel_ned_mps, end.vel_ned_mps
+    accel = ((v1[0] - v0[0]) / period_s, (v1[1] - v0[1]) / period_s, (v1[2] - v0[2]) / period_s)
+    aw, ax, ay, az = start.quat_wxyz
+    bw, bx, by, bz = end.quat_wxyz
+    # q_rel = conj(q_start) ⊗ q_end: the rotation over the frame, in the starting body frame
+    rw = aw * bw + ax * bx + ay * by + az * bz
+    rx = aw * bx - ax * bw - ay * bz + az * by
+    ry = aw * by + ax * bz - ay * bw - az * bx
+    rz = aw * bz - ax * by + ay * bx - az * bw
+    if rw < 0.0:
+        rw, rx, ry, rz = -rw, -rx, -ry, -rz
+    sin_half = math.sqrt(rx * rx + ry * ry + rz * rz)
+    scale = 2.0 * math.atan2(sin_half, rw) / (sin_half * period_s) if sin_half > 1e-12 else 2.0 / period_s
+    return accel, (rx * scale, ry * scale, rz * scale)
