@@ -36,7 +36,8 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 bench: $(STAMP)
-	@set -e; for script in bench/bench_*.py; do echo "== $$script"; $(BIN)/python $$script; done
+	@set -e; for script in bench/bench_*.py; do \
+		module=bench.$$(basename $$script .py); echo "== $$module"; $(BIN)/python -m $$module; done
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache bench/out
