@@ -5,6 +5,7 @@
 x-image: &image
   build:
     context: .
+    network: host  # the build's pip reaches the package index through the host's network
     args:
       BASE_IMAGE: ${BASE_IMAGE:-python:3.12-slim}
   image: quad-mpc-sitl:latest
