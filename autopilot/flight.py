@@ -14,6 +14,7 @@ the controllers held in reset, so nothing winds up before liftoff.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Callable, Mapping
 
@@ -42,6 +43,7 @@ from autopilot.topics import (
     ReferenceHorizon,
 )
 from flightkit.airframe import Airframe
+from flightkit.frames import euler_from_quat, quat_from_euler
 from flightkit.simclock import RateSchedule
 
 log = logging.getLogger("autopilot.flight")
@@ -163,7 +165,8 @@ class FlightCore:
             self.motors = self._idle_motors
         else:
             self.rate_sp = self.attitude.update(state, self.attitude_sp)
-            allocation = self.allocator.allocate(self.rate.update(state, self.rate_sp))
+            torque_sp = self.rate.update(state, self.rate_sp, integrate=not commander.ground_contact)
+            allocation = self.allocator.allocate(torque_sp)
             self.rate.set_saturation(allocation.saturation_positive, allocation.saturation_negative)
             c = allocation.commands
             self.motors = (float(c[0]), float(c[1]), float(c[2]), float(c[3]))
@@ -187,7 +190,11 @@ class FlightCore:
         mpc = self.mpc
         self.reference = ref = commander.reference(t_us, mpc.dt_s, mpc.n)
         if flying:
-            self.attitude_sp = self.controller.update(state, ref)
+            setpoint = self.controller.update(state, ref)
+            if commander.ground_contact:  # as PX4: on the ground, no horizontal thrust
+                yaw_rad = euler_from_quat(setpoint.quat_wxyz)[2]
+                setpoint = dataclasses.replace(setpoint, quat_wxyz=quat_from_euler(0.0, 0.0, yaw_rad))
+            self.attitude_sp = setpoint
         else:
             self.attitude_sp = None
             self.rate_sp = None

@@ -28,7 +28,7 @@ from autopilot.navigation.events import (
     Severity,
     StatusText,
 )
-from autopilot.navigation.land_detector import LandDetector
+from autopilot.navigation.land_detector import LandDetector, LandPhase
 from autopilot.navigation.mission_executor import Home, MissionExecutor, MissionState
 from autopilot.navigation.modes import FlightMode
 from autopilot.navigation.reference import MotionLimits, ReferenceQueue, SegmentKind, Vec3
@@ -156,6 +156,12 @@ class Commander:
     def custom_mode(self) -> int:
         """HEARTBEAT.custom_mode."""
         return self._mode.custom_mode
+
+    @property
+    def ground_contact(self) -> bool:
+        """The land detector feels the ground (thrust low, no vertical motion) but has not yet
+        confirmed the landing: the vehicle should keep level and stop pushing sideways."""
+        return self._armed and self._detector.phase in (LandPhase.GROUND_CONTACT, LandPhase.MAYBE_LANDED)
 
     @property
     def landed_state(self) -> int:
