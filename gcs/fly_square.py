@@ -9,6 +9,7 @@ vehicle landed and disarmed. Logs go to the output folder as they come; summary 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -33,6 +34,7 @@ from gcs.tlog import TlogWriter
 CTRL_TYPES = {"pid": 0, "mpc": 1}
 HOME_REQUEST_AFTER_S = 3.0
 LANDED_WAIT_S = 3.0
+LANDED_LOG_S = 0.5  # simulated time still logged after the disarm, so the logs end disarmed on the ground
 MONITOR_TYPES = ("HEARTBEAT", "MISSION_CURRENT", "MISSION_ITEM_REACHED", "EXTENDED_SYS_STATE", "STATUSTEXT")
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -90,6 +92,16 @@ async def _choose_controller(vehicle: Vehicle, controller: str | None) -> str:
     return names.get(int(param.value), f"CTRL_TYPE={param.value:g}")
 
 
+async def _log_landed(vehicle: Vehicle) -> None:
+    """Keep logging for LANDED_LOG_S of simulated time (relayed truth), at most LANDED_WAIT_S wall."""
+    with vehicle.connection.subscribe("HIL_STATE_QUATERNION") as inbox:
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(LANDED_WAIT_S):
+                start_us = (await inbox.get()).time_usec
+                while (await inbox.get()).time_usec - start_us < LANDED_LOG_S * 1e6:
+                    pass
+
+
 async def _follow(vehicle: Vehicle, monitor: FlightMonitor, progress: Progress) -> None:
     """Arm, start, and show progress until the vehicle is disarmed on the ground with the mission done."""
     connection = vehicle.connection
@@ -116,6 +128,7 @@ async def _follow(vehicle: Vehicle, monitor: FlightMonitor, progress: Progress) 
                     f"{len(monitor.items)}){why}"
                 )
             if monitor.landed_state == "ON_GROUND":
+                await _log_landed(vehicle)
                 progress.update(monitor.status_line(connection.latest), force=True)
                 return
             if time.monotonic() - monitor.disarmed_at_s > LANDED_WAIT_S:

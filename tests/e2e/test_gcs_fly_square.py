@@ -1,55 +1,68 @@
 """End to end: the real plant, autopilot and ground station over loopback UDP, started by the launcher.
 
-Skipped until the ``sitl``, ``autopilot`` and ``launcher`` packages exist. The only assumption about
-the launcher's API lives in :func:`stack` and :func:`run_gcs`.
+The square is flown once per controller (seed 0) and judged on the ground station's summary.json
+against the targets of the flight-stack issue; the failure paths a user meets (no vehicle, a mission
+the autopilot refuses, Ctrl-C in flight) end with one clear message and leave nothing running.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
-from collections.abc import AsyncIterator, Sequence
-from contextlib import asynccontextmanager
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
-from typing import Any
 
+import numpy as np
 import pytest
+from pymavlink import mavutil
 
-pytest.importorskip("sitl", reason="the plant (sitl package) is not built yet")
-pytest.importorskip("autopilot.app", reason="the autopilot application is not built yet")
-pytest.importorskip("launcher.stack", reason="the launcher (launcher.stack.Stack) is not built yet")
+from flightkit.transport import mavlink
+from gcs.client import MissionItem, MissionRefusedError, ParamError, connect
+from gcs.csvlog import read_flight_csv
+from gcs.plots import FIGURES
+from gcs.wpl import read_wpl, write_wpl
+from launcher.ports import free_udp_ports
+from launcher.stack import Stack
+from tests.conftest import ROOT, run_command
+from tests.e2e.live import leftover_processes
 
-from pymavlink import mavutil  # noqa: E402
-
-from flightkit.transport import mavlink  # noqa: E402
-from gcs.client import MissionItem, MissionRefusedError, ParamError, connect  # noqa: E402
-from gcs.csvlog import read_flight_csv  # noqa: E402
-from gcs.plots import FIGURES  # noqa: E402
-from gcs.wpl import read_wpl, write_wpl  # noqa: E402
-
-pytestmark = [pytest.mark.e2e, pytest.mark.timeout(900)]
+pytestmark = [pytest.mark.e2e, pytest.mark.timeout(300)]
 SIDE_M, ALT_M, SPEED_MPS = 10.0, 5.0, 2.0
-FLIGHT_TIMEOUT_S = 300
+FLIGHT_TIMEOUT_S = 120
+LOG_FILES = ("telemetry.tlog", "telemetry.csv", "summary.json", *FIGURES)  # shared/CONTRACT.md "Logs"
+TLOG_CONTENT = {
+    "HEARTBEAT": "vehicle state",
+    "HIL_STATE_QUATERNION": "truth",
+    "LOCAL_POSITION_NED": "estimate",
+    "ATTITUDE_TARGET": "controller output",
+    "POSITION_TARGET_LOCAL_NED": "reference",
+    "SERVO_OUTPUT_RAW": "motors",
+    "MISSION_ITEM_REACHED": "mission events",
+}
+# issue #4 targets: (estimate RMSE, estimate max, truth RMSE) of the cross-track error on straight legs, m
+TRACKING_TARGETS_M = {"mpc": (0.08, 0.25, 0.20), "pid": (0.25, None, 0.35)}
+RISE_TIME_MAX_S, OVERSHOOT_MAX_PCT = 3.0, 5.0
 
 
-@asynccontextmanager
-async def stack(run_dir: Path, controller: str = "mpc", seed: int = 0) -> AsyncIterator[Any]:
-    """Plant and autopilot on free loopback ports (the launcher's ``Stack``), stopped on exit."""
-    from launcher.stack import Stack
-
-    async with Stack(run_dir, controller=controller, seed=seed) as running:
-        yield running
+def fly_square_args(out: Path, controller: str, *extra: str) -> list[str]:
+    """``gcs fly-square`` with the square of the issue, into ``out``."""
+    args = ["fly-square", "--side", str(SIDE_M), "--alt", str(ALT_M), "--speed", str(SPEED_MPS)]
+    return [*args, "--controller", controller, "--out", str(out), "--timeout", str(FLIGHT_TIMEOUT_S), *extra]
 
 
-async def run_gcs(running: Any, args: Sequence[str]) -> int:
-    """``gcs ARGS --connect <the stack's GCS link>`` as a process; its exit status."""
-    return await running.run_gcs(list(args))
-
-
-async def fly(running: Any, out: Path, controller: str, seed: int = 0) -> int:
-    args = ["fly-square", "--side", str(SIDE_M), "--alt", str(ALT_M)]
-    args += ["--speed", str(SPEED_MPS), "--controller", controller, "--out", str(out)]
-    return await run_gcs(running, [*args, "--timeout", str(FLIGHT_TIMEOUT_S), "--seed", str(seed)])
+def tlog_contents(path: Path) -> tuple[set[str], set[int]]:
+    """Message types in a tlog read with pymavlink, and the mission items reported reached."""
+    tlog = mavutil.mavlink_connection(str(path))
+    types, reached = set(), set()
+    while (msg := tlog.recv_msg()) is not None:
+        types.add(msg.get_type())
+        if msg.get_type() == "MISSION_ITEM_REACHED":
+            reached.add(msg.seq)
+    return types, reached
 
 
 @pytest.fixture(scope="module")
@@ -60,12 +73,15 @@ def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int, Pa
     async def both() -> dict[str, tuple[int, Path]]:
         results = {}
         for controller in ("mpc", "pid"):
-            async with stack(root / f"stack-{controller}", controller=controller) as running:
+            async with Stack(root / f"stack-{controller}", controller=controller, seed=0) as stack:
                 out = root / controller
-                results[controller] = (await fly(running, out, controller), out)
+                status = await stack.run_gcs(fly_square_args(out, controller, "--seed", "0"))
+                results[controller] = (status, out)
         return results
 
-    return asyncio.run(both())
+    flown = asyncio.run(both())
+    assert leftover_processes(root) == []
+    return flown
 
 
 @pytest.mark.parametrize("controller", ["mpc", "pid"])
@@ -76,21 +92,32 @@ def test_fly_square_completes_lands_and_writes_every_file(
     summary = json.loads((out / "summary.json").read_text())
     assert status == 0, summary["message"]
     assert (summary["result"], summary["controller"], summary["seed"]) == ("success", controller, 0)
-    for name in ("telemetry.tlog", "telemetry.csv", *FIGURES):
+    assert summary["message"] == "mission complete, landed and disarmed"
+    for name in LOG_FILES:
         assert (out / name).stat().st_size > 0, name
-    # the tlog is a standard one, with the relayed truth in it
-    tlog = mavutil.mavlink_connection(str(out / "telemetry.tlog"))
-    types = set()
-    while (msg := tlog.recv_msg()) is not None:
-        types.add(msg.get_type())
-    assert {"HEARTBEAT", "HIL_STATE_QUATERNION", "LOCAL_POSITION_NED", "ATTITUDE_TARGET"} <= types
+    types, reached = tlog_contents(out / "telemetry.tlog")
+    missing = {what for kind, what in TLOG_CONTENT.items() if kind not in types}
+    assert not missing, f"the tlog lacks {missing}"
+    assert reached == set(range(7))  # takeoff, speed, four corners, land
     log = read_flight_csv(out / "telemetry.csv")
     assert {"takeoff", "leg1", "leg2", "leg3", "leg4", "land", "landed"} <= set(log["phase"])
-    m = summary["metrics"]
-    assert m["takeoff_rise_time_s"] is not None and m["takeoff_rise_time_s"] < 10
-    assert m["cross_track_straight_rmse_m"] < 0.5 and m["alt_legs_rmse_m"] < 0.5
-    assert m["ekf_pos_rmse_m"] < 1.0 and m["ekf_att_rmse_deg"] < 5.0
+    assert log["armed"][-1] == 0 and log["landed_state"][-1] == "ON_GROUND"  # the log ends disarmed
     assert summary["realtime_factor"] > 1.0
+
+
+@pytest.mark.parametrize("controller", ["mpc", "pid"])
+def test_fly_square_meets_the_tracking_and_takeoff_targets(
+    flights: dict[str, tuple[int, Path]], controller: str
+) -> None:
+    m = json.loads((flights[controller][1] / "summary.json").read_text())["metrics"]
+    est_rmse_max, est_max_max, truth_rmse_max = TRACKING_TARGETS_M[controller]
+    assert m["est_cross_track_straight_rmse_m"] <= est_rmse_max
+    if est_max_max is not None:
+        assert m["est_cross_track_straight_max_m"] <= est_max_max
+    assert m["cross_track_straight_rmse_m"] <= truth_rmse_max
+    assert m["takeoff_rise_time_s"] is not None and m["takeoff_rise_time_s"] <= RISE_TIME_MAX_S
+    assert m["takeoff_overshoot_pct"] < OVERSHOOT_MAX_PCT
+    assert m["alt_legs_rmse_m"] < 0.5 and m["ekf_pos_rmse_m"] < 1.0 and m["ekf_att_rmse_deg"] < 5.0
 
 
 def test_report_compares_the_two_flights(flights: dict[str, tuple[int, Path]], tmp_path: Path) -> None:
@@ -105,43 +132,113 @@ def test_client_library_against_the_autopilot(tmp_path: Path) -> None:
     """Missions, parameters and commands through gcs.client, with the real mission and parameter servers."""
 
     async def session() -> None:
-        async with stack(tmp_path / "stack") as running:
-            async with connect(running.gcs_url, timeout_s=30) as vehicle:
-                home = await anext(vehicle.telemetry.home())
-                items = [
-                    MissionItem.at(mavlink.MAV_CMD_NAV_TAKEOFF, home.lat_deg, home.lon_deg, 5.0),
-                    MissionItem.at(mavlink.MAV_CMD_NAV_WAYPOINT, home.lat_deg + 5e-5, home.lon_deg, 5.0),
-                    MissionItem.at(mavlink.MAV_CMD_NAV_LAND, home.lat_deg, home.lon_deg, 0.0),
-                ]
-                await vehicle.mission.upload(items)
-                assert await vehicle.mission.download() == items
-                with pytest.raises(MissionRefusedError, match="MAV_MISSION_UNSUPPORTED"):
-                    await vehicle.mission.upload(
-                        [MissionItem(mavlink.MAV_CMD_DO_SET_SERVO, params=(1, 1500, 0, 0))]
-                    )
-                await vehicle.mission.clear()
-                assert await vehicle.mission.download() == []
-                names = {p.name for p in await vehicle.params.list_all()}
-                assert {"CTRL_TYPE", "NAV_ACC_RAD"} <= names
-                assert (await vehicle.params.set("CTRL_TYPE", 0)).value == 0
-                with pytest.raises(ParamError, match="refused"):
-                    await vehicle.params.set("CTRL_TYPE", 7)
+        async with Stack(tmp_path / "stack") as stack, connect(stack.gcs_url, timeout_s=30) as vehicle:
+            home = await anext(vehicle.telemetry.home())
+            items = [
+                MissionItem.at(mavlink.MAV_CMD_NAV_TAKEOFF, home.lat_deg, home.lon_deg, 5.0),
+                MissionItem.at(mavlink.MAV_CMD_NAV_WAYPOINT, home.lat_deg + 5e-5, home.lon_deg, 5.0),
+                MissionItem.at(mavlink.MAV_CMD_NAV_LAND, home.lat_deg, home.lon_deg, 0.0),
+            ]
+            await vehicle.mission.upload(items)
+            assert await vehicle.mission.download() == items
+            with pytest.raises(MissionRefusedError, match="MAV_MISSION_UNSUPPORTED"):
+                servo = MissionItem(mavlink.MAV_CMD_DO_SET_SERVO, params=(1, 1500, 0, 0))
+                await vehicle.mission.upload([servo])
+            await vehicle.mission.clear()
+            assert await vehicle.mission.download() == []
+            names = {p.name for p in await vehicle.params.list_all()}
+            assert {"CTRL_TYPE", "NAV_ACC_RAD"} <= names
+            assert (await vehicle.params.set("CTRL_TYPE", 0)).value == 0
+            with pytest.raises(ParamError, match="refused"):
+                await vehicle.params.set("CTRL_TYPE", 7)
 
     asyncio.run(session())
 
 
 def test_everyday_commands_against_the_autopilot(tmp_path: Path) -> None:
     async def session() -> None:
-        async with stack(tmp_path / "stack") as running:
-            assert await run_gcs(running, ["status", "--wait", "30"]) == 0
-            assert await run_gcs(running, ["param", "get", "NAV_ACC_RAD"]) == 0
-            assert await run_gcs(running, ["param", "set", "NAV_ACC_RAD", "1e9"]) == 1
+        async with Stack(tmp_path / "stack") as stack:
+            assert await stack.run_gcs(["status", "--wait", "30"]) == 0
+            assert await stack.run_gcs(["param", "get", "NAV_ACC_RAD"]) == 0
+            assert await stack.run_gcs(["param", "set", "NAV_ACC_RAD", "1e9"]) == 1
             speed = MissionItem(mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_MISSION, (1, 3, -1, 0))
             write_wpl(tmp_path / "speed.txt", [speed])
-            assert await run_gcs(running, ["mission", "upload", str(tmp_path / "speed.txt")]) == 0
+            assert await stack.run_gcs(["mission", "upload", str(tmp_path / "speed.txt")]) == 0
             back = tmp_path / "back.txt"
-            assert await run_gcs(running, ["mission", "download", str(back)]) == 0
+            assert await stack.run_gcs(["mission", "download", str(back)]) == 0
             assert read_wpl(back) == [speed]
-            assert await run_gcs(running, ["mission", "clear"]) == 0
+            assert await stack.run_gcs(["mission", "clear"]) == 0
 
     asyncio.run(session())
+
+
+# -- failure paths ------------------------------------------------------------------------------------
+
+
+def test_no_vehicle_fails_with_a_clear_message_within_the_timeout(tmp_path: Path) -> None:
+    # GIVEN nothing on the link WHEN fly-square runs with a 3 s limit
+    (port,) = free_udp_ports(1)
+    started_s = time.monotonic()
+    result = run_command(
+        "gcs", "fly-square", "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "3", "--out", str(tmp_path)
+    )
+    # THEN it fails after the limit (plus the start of Python) with one line saying so, and logs it
+    assert time.monotonic() - started_s < 15
+    message = f"no vehicle heard on udpin:127.0.0.1:{port} within 3 s"
+    assert result.returncode == 1
+    assert result.stderr.strip().splitlines()[-1] == f"gcs fly-square: error: {message}"
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert (summary["result"], summary["message"], summary["exit_status"]) == ("failed", message, 1)
+
+
+def test_refused_mission_fails_naming_the_ack_code(tmp_path: Path) -> None:
+    # GIVEN the stack WHEN the square is asked at 60 m/s (DO_CHANGE_SPEED allows 0…50)
+    async def fly() -> int:
+        async with Stack(tmp_path / "stack") as stack:
+            return await stack.run_gcs(["fly-square", "--speed", "60", "--out", str(tmp_path / "out")])
+
+    status = asyncio.run(fly())
+    # THEN the autopilot's MISSION_ACK code is what the user reads, and the vehicle never armed
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert status == 1
+    assert summary["message"] == "mission upload refused: MAV_MISSION_INVALID_PARAM2"
+    assert "gcs fly-square: error: mission upload refused: MAV_MISSION_INVALID_PARAM2" in (
+        tmp_path / "stack" / "gcs.log").read_text()
+    types, _ = tlog_contents(tmp_path / "out" / "telemetry.tlog")
+    assert "HEARTBEAT" in types and not read_flight_csv(tmp_path / "out" / "telemetry.csv")["armed"].any()
+
+
+def test_ctrl_c_in_flight_keeps_the_logs_and_stops_every_process(tmp_path: Path) -> None:
+    # GIVEN `flystack fly` in the air (Ctrl-C in a terminal signals the whole foreground group)
+    run_dir = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "launcher", "fly", "--controller", "mpc", "--out", str(run_dir),
+         "--", "--timeout", str(FLIGHT_TIMEOUT_S)],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        gcs_log = run_dir / "gcs.log"
+        while not (gcs_log.exists() and "reached item 3/7" in gcs_log.read_text(errors="replace")):
+            assert time.monotonic() < deadline and proc.poll() is None, "the flight did not get to its legs"
+            time.sleep(0.1)
+        # WHEN the user presses Ctrl-C
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        # THEN it exits as interrupted, nothing of the run is left, and the logs so far are kept
+        assert proc.returncode == 130, err
+        assert leftover_processes(run_dir) == []
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        for pid in leftover_processes(run_dir):
+            os.kill(pid, signal.SIGKILL)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert (summary["result"], summary["exit_status"]) == ("interrupted", 130)
+    for name in ("sitl.log", "autopilot.log", "gcs.log", "telemetry.tlog", "telemetry.csv"):
+        assert (run_dir / name).stat().st_size > 0, name
+    types, reached = tlog_contents(run_dir / "telemetry.tlog")
+    assert {"HIL_STATE_QUATERNION", "LOCAL_POSITION_NED"} <= types and {0, 1, 2} <= reached
+    log = read_flight_csv(run_dir / "telemetry.csv")
+    assert log["armed"].any() and -np.nanmin(log["truth_d_m"]) > ALT_M - 0.5  # it was in the air

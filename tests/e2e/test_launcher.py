@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import ROOT, processes_mentioning
+from tests.e2e.live import leftover_processes
 
 pytestmark = pytest.mark.e2e
 
@@ -37,10 +38,10 @@ def _start_flystack(run_dir: Path) -> subprocess.Popen[str]:
     )
 
 
-def _stop(proc: subprocess.Popen[str], marker: str) -> None:
+def _stop(proc: subprocess.Popen[str], run_dir: Path) -> None:
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGKILL)
-    for pid in processes_mentioning(marker):
+    for pid in leftover_processes(run_dir):
         os.kill(pid, signal.SIGKILL)
 
 
@@ -61,9 +62,9 @@ def test_crashed_component_stops_the_run_and_leaves_no_process(tmp_path: Path) -
         # THEN the launcher names the crash, fails, and every process of the run is gone
         assert proc.returncode != 0
         assert "autopilot exited" in err
-        assert processes_mentioning(str(run_dir)) == []
+        assert leftover_processes(run_dir) == []
     finally:
-        _stop(proc, str(run_dir))
+        _stop(proc, run_dir)
 
 
 def test_sigint_stops_every_process(tmp_path: Path) -> None:
@@ -78,7 +79,7 @@ def test_sigint_stops_every_process(tmp_path: Path) -> None:
         proc.communicate(timeout=60)
         # THEN it exits as interrupted and leaves nothing behind, logs kept
         assert proc.returncode == 130
-        assert processes_mentioning(str(run_dir)) == []
+        assert leftover_processes(run_dir) == []
         assert (run_dir / "sitl.log").exists() and (run_dir / "autopilot.log").exists()
     finally:
-        _stop(proc, str(run_dir))
+        _stop(proc, run_dir)

@@ -1,0 +1,141 @@
+"""Helpers for tests against the running stack: outside programs that always stop, waiting on streams,
+and the vehicle's true position from the relayed HIL_STATE_QUATERNION.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import re
+import signal
+import socket
+from collections.abc import AsyncIterator, Callable, Sequence
+from pathlib import Path
+from typing import TypeVar
+
+import numpy as np
+
+from flightkit.frames import geodetic_to_ned
+from flightkit.transport import mavlink
+from tests.conftest import processes_mentioning
+
+T = TypeVar("T")
+PLANT_HOME = (47.397742, 8.545594, 488.0)
+"""The plant's default ``--home`` (lat °, lon °, alt m AMSL): where the vehicle truly starts."""
+
+
+def free_tcp_port() -> int:
+    """A loopback TCP port that is free right now (for mavsdk_server's gRPC)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def leftover_processes(run_dir: Path) -> list[int]:
+    """Live processes of a run: those naming ``run_dir`` (autopilot, gcs) and the plant, found by the
+    address its log says it listened on (its command line does not name the folder)."""
+    pids = set(processes_mentioning(str(run_dir)))
+    for sitl_log in run_dir.rglob("sitl.log"):
+        if match := re.search(r"listening on (\S+) for", sitl_log.read_text(errors="replace")):
+            pids.update(processes_mentioning(f"--listen {match.group(1)}"))
+    return sorted(pids)
+
+
+def truth_ned_m(msg: mavlink.MAVLink_hil_state_quaternion_message) -> np.ndarray:
+    """The true position (NED m) around the plant's home, from a relayed HIL_STATE_QUATERNION."""
+    return geodetic_to_ned(msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3, *PLANT_HOME)
+
+
+async def first(stream: AsyncIterator[T], accept: Callable[[T], bool], timeout_s: float, what: str) -> T:
+    """The first value of ``stream`` that ``accept`` takes within ``timeout_s`` (wall); closes ``stream``."""
+    try:
+        async with contextlib.aclosing(stream), asyncio.timeout(timeout_s):  # type: ignore[type-var]
+            async for value in stream:
+                if accept(value):
+                    return value
+    except TimeoutError:
+        raise AssertionError(f"no {what} within {timeout_s:g} s") from None
+    raise AssertionError(f"the stream ended before {what}")
+
+
+class ExternalProcess:
+    """An outside program (mavsdk_server, MAVProxy) in its own session; its output is kept line by line
+    in ``log_path`` and :attr:`lines`, and :meth:`stop` ends its whole process group.
+
+        async with ExternalProcess([...], log_path) as proc:
+            await proc.expect(r"Detected vehicle", 10)
+    """
+
+    def __init__(self, argv: Sequence[str], log_path: Path, cwd: Path | None = None) -> None:
+        self.argv = list(argv)
+        self.log_path = log_path
+        self.cwd = cwd
+        self.lines: list[str] = []
+        self.process: asyncio.subprocess.Process | None = None
+        self._cursor = 0
+        self._new_line = asyncio.Event()
+        self._pump: asyncio.Task[None] | None = None
+
+    async def __aenter__(self) -> ExternalProcess:
+        self.process = await asyncio.create_subprocess_exec(
+            *self.argv, stdin=asyncio.subprocess.PIPE, stdout=asyncio.subprocess.PIPE,
+            stderr=asyncio.subprocess.STDOUT, start_new_session=True, cwd=self.cwd,
+        )
+        self._pump = asyncio.create_task(self._copy_output())
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.stop()
+
+    async def _copy_output(self) -> None:
+        assert self.process is not None and self.process.stdout is not None
+        with open(self.log_path, "w") as log:
+            while raw := await self.process.stdout.readline():
+                line = raw.decode(errors="replace").rstrip()
+                log.write(line + "\n")
+                log.flush()
+                self.lines.append(line)
+                self._new_line.set()
+
+    async def send(self, line: str) -> None:
+        """Type one line on the program's standard input."""
+        assert self.process is not None and self.process.stdin is not None
+        self.process.stdin.write(line.encode() + b"\n")
+        await self.process.stdin.drain()
+
+    async def expect(self, pattern: str, timeout_s: float) -> re.Match[str]:
+        """The next output line (after the last one expected) matching ``pattern``, within ``timeout_s``."""
+        regex = re.compile(pattern)
+        try:
+            async with asyncio.timeout(timeout_s):
+                while True:
+                    for index in range(self._cursor, len(self.lines)):
+                        if match := regex.search(self.lines[index]):
+                            self._cursor = index + 1
+                            return match
+                    if self._pump is not None and self._pump.done():
+                        break
+                    self._new_line.clear()
+                    await self._new_line.wait()
+        except TimeoutError:
+            pass
+        tail = "\n".join(self.lines[-15:])
+        raise AssertionError(f"{self.argv[0]}: no line matching {pattern!r} within {timeout_s:g} s:\n{tail}")
+
+    async def stop(self) -> None:
+        """SIGTERM, then SIGKILL, the program's process group; wait until it is gone."""
+        if self.process is None:
+            return
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.process.pid, sig)
+            try:
+                await asyncio.wait_for(self.process.wait(), 5.0)
+                break
+            except TimeoutError:
+                continue
+        with contextlib.suppress(ProcessLookupError):  # anything it left in its group
+            os.killpg(self.process.pid, signal.SIGKILL)
+        if self._pump is not None:
+            await asyncio.wait({self._pump}, timeout=2.0)

@@ -1,0 +1,116 @@
+"""MAVProxy 1.8 as the ground station of the real stack: waypoints, a parameter, arming, modes.
+
+MAVProxy runs without a console, its command line fed on standard input as an operator types it.
+``--cmd "..."`` (with ``--non-interactive`` or ``--daemon``) does not do here: MAVProxy runs those
+commands before its main loop has read a single packet, and a ``udpin`` link does not know where to
+send until the vehicle has been heard, so the mission upload and the parameter requests would go
+nowhere. What MAVProxy prints is checked, and so is the autopilot's side, through the project's client
+on the API link (MAVProxy holds the GCS link).
+
+A REAL32 parameter (NAV_ACC_RAD) is read: INT32 parameters travel bytewise as PX4 sends them, which
+MAVProxy decodes only for MAV_AUTOPILOT_PX4 (docs/mavlink.md, "Parameter encoding"). For the same
+reason MAVProxy's ``mode NAME`` uses ArduCopter's mode numbers (``mode AUTO`` sends 3, which is PX4's
+POSCTL); PX4 modes are set with ``long DO_SET_MODE 1 MAIN SUB`` and the mission with ``long MISSION_START``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from flightkit.transport import mavlink
+from gcs.client import FlightMode, Vehicle, connect
+from gcs.client.telemetry import VehicleStatus
+from launcher.stack import Stack
+from tests.e2e.live import PLANT_HOME, ExternalProcess, first, leftover_processes
+
+pytestmark = [pytest.mark.interop, pytest.mark.timeout(120)]
+MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
+LAT, LON, _ = PLANT_HOME
+# index current frame command p1 p2 p3 p4 lat lon alt autocontinue (frame 3: GLOBAL_RELATIVE_ALT)
+MISSION = [
+    (0, 0, 3, 22, 0, 0, 0, 0, LAT, LON, 5.0, 1),
+    (1, 0, 3, 16, 2, 0.5, 0, 0, LAT + 0.00009, LON, 5.0, 1),
+    (2, 0, 3, 16, 0, 0.5, 0, 0, LAT + 0.00009, LON + 0.00013, 5.0, 1),
+    (3, 0, 3, 21, 0, 0, 0, 0, LAT, LON, 0.0, 1),
+]
+STEP_S = 15.0
+
+
+def write_mission(path: Path) -> None:
+    """The mission as a QGC WPL 110 file, as MAVProxy or QGroundControl would save it."""
+    lines = ["QGC WPL 110", *("\t".join(str(f) for f in item) for item in MISSION)]
+    path.write_text("\n".join(lines) + "\n")
+
+
+async def status(vehicle: Vehicle, accept: Callable[[VehicleStatus], bool]) -> VehicleStatus:
+    """The autopilot's side: the first HEARTBEAT whose armed state and mode ``accept`` takes."""
+    return await first(vehicle.telemetry.status(), accept, STEP_S, "the expected armed state and mode")
+
+
+def test_mavproxy_loads_lists_waypoints_sets_a_parameter_arms_and_sets_modes(tmp_path: Path) -> None:
+    mission_file = tmp_path / "square.txt"
+    write_mission(mission_file)
+
+    async def scenario() -> None:
+        async with Stack(tmp_path / "run", speed=0) as stack, connect(stack.api_url, timeout_s=30) as vehicle:
+            argv = [str(MAVPROXY), "--master", stack.gcs_url, "--no-state"]
+            async with ExternalProcess(argv, tmp_path / "mavproxy.log", cwd=tmp_path) as mavproxy:
+                await mavproxy.expect(r"Detected vehicle 1:1 on link 0", 30)
+
+                # waypoints: load the file, then list what the vehicle holds
+                await mavproxy.send(f"wp load {mission_file}")
+                await mavproxy.expect(rf"Sent all {len(MISSION)} waypoints", STEP_S)
+                await mavproxy.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", STEP_S)
+                stored = await vehicle.mission.download()
+                assert [(it.frame, it.command) for it in stored] == [(m[2], m[3]) for m in MISSION]
+                assert [(it.x, it.y, it.z) for it in stored] == [
+                    (round(m[8] * 1e7), round(m[9] * 1e7), m[10]) for m in MISSION
+                ]
+                await mavproxy.send("wp list")
+                await mavproxy.expect(rf"Requesting {len(MISSION)} waypoints", STEP_S)
+                for item in MISSION:
+                    line = await mavproxy.expect(r"(\d+) (\d+) (\S+) (\S+) (\S+) p1=(\S+) p2=(\S+)", STEP_S)
+                    command, frame, lat, lon, alt, p1, p2 = line.groups()
+                    assert (int(command), int(frame)) == (item[3], item[2])
+                    assert abs(float(lat) - item[8]) < 1e-7 and abs(float(lon) - item[9]) < 1e-7
+                    assert (float(alt), float(p1), float(p2)) == (item[10], item[4], item[5])
+
+                # a REAL32 parameter: read, set, and a value out of range refused with the reason shown
+                await mavproxy.send("param fetch NAV_ACC_RAD")
+                assert float((await mavproxy.expect(r"NAV_ACC_RAD = (\S+)", STEP_S)).group(1)) == 0.5
+                await mavproxy.send("param set NAV_ACC_RAD 1.5")
+                await first(
+                    vehicle.telemetry.messages("PARAM_VALUE"),
+                    lambda m: m.param_id == "NAV_ACC_RAD" and m.param_value == 1.5,
+                    STEP_S, "NAV_ACC_RAD = 1.5",
+                )
+                assert (await vehicle.params.get("NAV_ACC_RAD")).value == 1.5
+                await mavproxy.send("param set NAV_ACC_RAD 1000")
+                await mavproxy.expect(r"refused NAV_ACC_RAD: 1000 out of range", STEP_S)
+                assert (await vehicle.params.get("NAV_ACC_RAD")).value == 1.5
+
+                # arming (once the vehicle is ready), the mission started, a PX4 mode set with `long`
+                await first(vehicle.telemetry.health(), lambda h: h.prearm_ok, 60, "pre-arm checks passed")
+                await mavproxy.send("arm throttle")
+                await mavproxy.expect(r"COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED", STEP_S)
+                assert (await status(vehicle, lambda s: s.armed)).mode == FlightMode.from_name("AUTO.LOITER")
+                await mavproxy.send("long MISSION_START")
+                await mavproxy.expect(r"COMMAND_ACK: MISSION_START: ACCEPTED", STEP_S)
+                await status(vehicle, lambda s: s.mode == FlightMode.from_name("AUTO.MISSION"))
+                await first(vehicle.telemetry.landed_state(), lambda s: s != "ON_GROUND", STEP_S, "lift-off")
+                await mavproxy.send("long DO_SET_MODE 1 4 6")  # custom mode enabled, AUTO, LAND
+                await mavproxy.expect(r"COMMAND_ACK: DO_SET_MODE: ACCEPTED", STEP_S)
+                await status(vehicle, lambda s: s.mode == FlightMode.from_name("AUTO.LAND"))
+                # landed, it disarms by itself
+                await mavproxy.expect(r"DISARMED", 60)
+                assert not (await status(vehicle, lambda s: not s.armed)).armed
+                assert vehicle.connection.latest["HEARTBEAT"].type == mavlink.MAV_TYPE_QUADROTOR
+            assert mavproxy.process is not None and mavproxy.process.returncode is not None
+
+    asyncio.run(scenario())
+    assert leftover_processes(tmp_path) == []

@@ -1,0 +1,141 @@
+"""MAVSDK-Python (with the mavsdk_server of its wheel) flies the real stack on the API link.
+
+GIVEN the plant and the autopilot running in lockstep, WHEN MAVSDK checks health, uploads a 10 m
+square, arms, flies it, returns to launch and lands, THEN each step is seen through MAVSDK's own
+plugins (health, mission progress, armed, landed state, flight mode, position).
+
+MAVSDK runs on the wall clock and the stack in lockstep as fast as it can (``speed=0``): every MAVSDK
+wait is for an event of the flight (ACKs, progress, landed state), none for a span of time, so the
+real-time factor does not matter; the protocol timeouts on both sides are wall-clock ones.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+import mavsdk
+import numpy as np
+import pytest
+from mavsdk import System
+from mavsdk.mission import MissionItem, MissionPlan
+from mavsdk.telemetry import FlightMode, LandedState
+
+from flightkit.frames import geodetic_to_ned, ned_to_geodetic
+from launcher.stack import Stack
+from tests.conftest import processes_mentioning
+from tests.e2e.live import ExternalProcess, first, free_tcp_port, leftover_processes
+
+pytestmark = [pytest.mark.interop, pytest.mark.timeout(150)]
+MAVSDK_SERVER = Path(mavsdk.__file__).parent / "bin" / "mavsdk_server"
+SIDE_M, ALT_M, SPEED_MPS = 10.0, 5.0, 2.0
+CORNERS_NE_M = [(0.0, 0.0), (SIDE_M, 0.0), (SIDE_M, SIDE_M), (0.0, SIDE_M)]  # ends 10 m east of home
+STEP_TIMEOUT_S = 60.0
+
+
+@asynccontextmanager
+async def mavsdk_on(api_port: int, run_dir: Path) -> AsyncIterator[System]:
+    """A mavsdk_server we start on the stack's API port (and always stop), and a System connected to it."""
+    grpc_port = free_tcp_port()
+    argv = [str(MAVSDK_SERVER), "-p", str(grpc_port), f"udpin://127.0.0.1:{api_port}"]
+    async with ExternalProcess(argv, run_dir / "mavsdk_server.log"):
+        drone = System(mavsdk_server_address="127.0.0.1", port=grpc_port)
+        await drone.connect()
+        await first(drone.core.connection_state(), lambda s: s.is_connected, 30, "connection")
+        yield drone
+
+
+def waypoint(lat_deg: float, lon_deg: float) -> MissionItem:
+    """A stop-at waypoint at ALT_M above home, flown at SPEED_MPS, 0.5 m acceptance radius."""
+    nan = math.nan
+    return MissionItem(
+        lat_deg, lon_deg, ALT_M, SPEED_MPS, False, nan, nan, MissionItem.CameraAction.NONE, nan, nan,
+        0.5, nan, nan, MissionItem.VehicleAction.NONE,
+    )
+
+
+class Track:
+    """What MAVSDK reports while the test goes on: NED positions and every flight mode seen."""
+
+    def __init__(self, drone: System) -> None:
+        self.positions_ned_m: list[tuple[float, float, float]] = []
+        self.modes: list[FlightMode] = []
+        self._tasks = [asyncio.create_task(self._positions(drone)), asyncio.create_task(self._modes(drone))]
+
+    async def _positions(self, drone: System) -> None:
+        async for p in drone.telemetry.position_velocity_ned():
+            self.positions_ned_m.append((p.position.north_m, p.position.east_m, p.position.down_m))
+
+    async def _modes(self, drone: System) -> None:
+        async for mode in drone.telemetry.flight_mode():
+            if not self.modes or self.modes[-1] != mode:
+                self.modes.append(mode)
+
+    async def stop(self) -> None:
+        for task in self._tasks:
+            task.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+
+
+def test_mavsdk_flies_a_square_returns_to_launch_lands_and_disarms(tmp_path: Path) -> None:
+    api_link = ""
+
+    async def scenario() -> None:
+        nonlocal api_link
+        stack = Stack(tmp_path, controller="mpc", speed=0)
+        async with stack, mavsdk_on(stack.api_port, tmp_path) as drone:
+            api_link = f"udpin://127.0.0.1:{stack.api_port}"
+            # GIVEN a vehicle MAVSDK finds healthy, with a home position
+            health = await first(
+                drone.telemetry.health(),
+                lambda h: h.is_global_position_ok and h.is_home_position_ok and h.is_armable,
+                STEP_TIMEOUT_S, "healthy, armable vehicle",
+            )
+            assert health.is_local_position_ok and health.is_accelerometer_calibration_ok
+            home = await first(drone.telemetry.home(), lambda h: not math.isnan(h.latitude_deg), 10, "home")
+            origin = (home.latitude_deg, home.longitude_deg, home.absolute_altitude_m)
+            ekf_origin = await drone.telemetry.get_gps_global_origin()  # the local NED origin is home
+            assert abs(ekf_origin.latitude_deg - home.latitude_deg) < 1e-7
+            assert abs(ekf_origin.longitude_deg - home.longitude_deg) < 1e-7
+
+            # WHEN it uploads the square, arms and starts the mission
+            items = [waypoint(*ned_to_geodetic(np.array([n, e, 0.0]), *origin)[:2]) for n, e in CORNERS_NE_M]
+            await drone.mission.upload_mission(MissionPlan(items))
+            track = Track(drone)
+            try:
+                await drone.action.arm()
+                await drone.mission.start_mission()
+                # THEN MAVSDK sees the mission progress to its end
+                progress = await first(
+                    drone.mission.mission_progress(), lambda p: p.total > 0 and p.current == p.total,
+                    STEP_TIMEOUT_S, "mission progress to the last item",
+                )
+                assert progress.total == len(CORNERS_NE_M)
+                assert await drone.mission.is_mission_finished()
+                end_n, end_e, end_d = track.positions_ned_m[-1]
+                assert math.hypot(end_n, end_e - SIDE_M) < 1.0 and abs(-end_d - ALT_M) < 0.5
+
+                # WHEN it commands a return to launch, THEN the vehicle comes home, lands and disarms
+                await drone.action.return_to_launch()
+                await first(drone.telemetry.armed(), lambda armed: not armed, STEP_TIMEOUT_S, "disarm")
+                landed = await first(drone.telemetry.landed_state(), lambda s: True, 10, "landed state")
+                position = await first(drone.telemetry.position(), lambda p: True, 10, "position")
+            finally:
+                await track.stop()
+
+            assert landed == LandedState.ON_GROUND
+            north_m, east_m, _ = geodetic_to_ned(position.latitude_deg, position.longitude_deg, 0.0, *origin)
+            assert math.hypot(north_m, east_m) < 1.0 and abs(position.relative_altitude_m) < 0.5
+            # the square was flown to its far corner, and the return climbed to RTL_RETURN_ALT (10 m)
+            flown = np.array(track.positions_ned_m)
+            assert flown[:, 0].max() > SIDE_M - 0.5 and flown[:, 1].max() > SIDE_M - 0.5
+            assert -flown[:, 2].min() > 9.5
+            assert FlightMode.MISSION in track.modes and FlightMode.RETURN_TO_LAUNCH in track.modes
+            assert track.modes.index(FlightMode.MISSION) < track.modes.index(FlightMode.RETURN_TO_LAUNCH)
+
+    asyncio.run(scenario())
+    assert leftover_processes(tmp_path) == []
+    assert processes_mentioning(api_link) == []  # mavsdk_server
