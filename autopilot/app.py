@@ -136,12 +136,14 @@ class Autopilot:
     def on_imu_frame(
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
     ) -> tuple[Motors, bool]:
-        """The flight core's frame, then link health and the telemetry streams due now."""
-        result = self.core.on_imu_frame(imu, baro, mag)
+        """The flight core's frame."""
+        return self.core.on_imu_frame(imu, baro, mag)
+
+    def on_frame_answered(self, time_us: int) -> None:
+        """Link health for the next frame, and the telemetry streams due now."""
         age_s = self.links.gcs_heartbeat_age_s()  # inf: no ground station yet, nothing to lose
         self.core.gcs_link_ok = age_s == float("inf") or age_s < self.params.get("COM_DL_LOSS_T")
-        self.streams.tick(imu.time_us)
-        return result
+        self.streams.tick(time_us)
 
     def send_heartbeat(self) -> None:
         """HEARTBEAT: quadrotor, generic autopilot with PX4's custom-mode encoding."""

@@ -63,7 +63,7 @@ _MOTORS_OFF: Motors = (0.0, 0.0, 0.0, 0.0)
 
 
 class FlightCore:
-    """Estimation, navigation and control of one vehicle (implements ``hil.FrameHandler``)."""
+    """Estimation, navigation and control of one vehicle (the app's ``hil.FrameHandler`` runs its frames)."""
 
     def __init__(self, values: Mapping[str, float], airframe: Airframe) -> None:
         self.airframe = airframe

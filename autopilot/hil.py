@@ -3,9 +3,10 @@ with the simulator.
 
 It sends HEARTBEAT at 1 Hz (wall clock: the plant starts on the first one), decodes HIL_SENSOR /
 HIL_GPS into :mod:`autopilot.topics` samples, hands each IMU frame to the flight core and answers it
-with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``. A re-sent frame
-(same ``time_usec``) is answered with the same controls and not run again. HIL_STATE_QUATERNION
-(truth) is passed on for relaying only; it never reaches the estimator.
+with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``; only then does the
+handler do the frame's remaining work (telemetry), while the plant already computes the next frame.
+A re-sent frame (same ``time_usec``) is answered with the same controls and not run again.
+HIL_STATE_QUATERNION (truth) is passed on for relaying only; it never reaches the estimator.
 """
 
 from __future__ import annotations
@@ -54,6 +55,9 @@ class FrameHandler(Protocol):
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
     ) -> tuple[tuple[float, float, float, float], bool]:
         """Run one 250 Hz frame; the four normalised motor commands and whether armed."""
+
+    def on_frame_answered(self, time_us: int) -> None:
+        """The frame at ``time_us`` is answered: do what the plant need not wait for."""
 
 
 class HilLink:
@@ -164,3 +168,4 @@ class HilLink:
             t_us, [*motors, *([0.0] * 12)], mode, _LOCKSTEP_FLAG
         )
         link.send(self._last_answer)
+        self.handler.on_frame_answered(t_us)

@@ -52,6 +52,7 @@ class Telemetry:
             (M.MAVLINK_MSG_ID_VFR_HUD, self.vfr_hud, 4.0),
             (M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, self.extended_sys_state, 2.0),
             (M.MAVLINK_MSG_ID_HOME_POSITION, self.home_position, 0.5),
+            (M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, self.gps_global_origin, 0.0),
             (M.MAVLINK_MSG_ID_ATTITUDE_TARGET, self.attitude_target, 20.0),
             (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, self.position_target_local_ned, 10.0),
             (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, self.servo_output_raw, 10.0),
@@ -155,6 +156,16 @@ class Telemetry:
         return M.MAVLink_home_position_message(
             round(lat * 1e7), round(lon * 1e7), round(alt * 1000), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
             0.0, 0.0, 0.0, self.core.state.time_us,
+        )
+
+    def gps_global_origin(self) -> M.MAVLink_gps_global_origin_message | None:
+        """The EKF's origin (= home), on request only; None before the first GPS fix."""
+        home = self.core.commander.home
+        if home is None:
+            return None
+        lat, lon, alt = home
+        return M.MAVLink_gps_global_origin_message(
+            round(lat * 1e7), round(lon * 1e7), round(alt * 1000), self.core.state.time_us
         )
 
     def attitude_target(self) -> M.MAVLink_attitude_target_message | None:

@@ -24,6 +24,11 @@ class RateSchedule:
         """The current rate (Hz); 0 means disabled."""
         return self._rate_hz
 
+    @property
+    def next_us(self) -> float:
+        """The earliest simulated time (µs) at which :meth:`due` can be true; inf when disabled."""
+        return self._next_us if self._period_us else float("inf")
+
     def set_rate(self, rate_hz: float, now_us: int = 0) -> None:
         """Change the rate; the next run is due at ``now_us``."""
         if rate_hz < 0:

@@ -6,17 +6,20 @@ One :class:`MavlinkUdp` is one UDP socket speaking MAVLink 2 (common dialect):
   is heard, replies still go to HOST:PORT.
 - ``udpin:HOST:PORT`` binds HOST:PORT and sends to whoever spoke last (nothing before that).
 
-Every datagram is decoded on its own: garbage, bad-CRC or truncated datagrams are dropped and counted
-in :attr:`MavlinkUdp.stats`, never raised. A send with nobody listening (ICMP port unreachable) is not
-an error. Encoding helpers come from pymavlink: ``link.mav.heartbeat_send(...)`` sends at once.
+Every datagram is decoded on its own and may hold several packets: garbage, bad-CRC or truncated
+datagrams are dropped and counted in :attr:`MavlinkUdp.stats`, never raised. A send with nobody
+listening (ICMP port unreachable) is not an error. Encoding helpers come from pymavlink:
+``link.mav.heartbeat_send(...)`` sends at once, or, inside ``with link.batch():``, together with the
+block's other packets in as few datagrams as :data:`MAX_DATAGRAM_BYTES` allows.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import errno
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -26,6 +29,9 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from flightkit.addresses import AddressError, LinkAddress  # noqa: E402
 
 MessageHandler = Callable[[mavlink.MAVLink_message, "MavlinkUdp"], None]
+
+MAX_DATAGRAM_BYTES = 1400
+"""A batch of packets is cut into datagrams of at most this size, so each fits one Ethernet frame."""
 
 
 @dataclass
@@ -55,13 +61,14 @@ class MavlinkUdp(asyncio.DatagramProtocol):
         self.on_message = on_message
         self.mav = mavlink.MAVLink(self, srcSystem=system_id, srcComponent=component_id)
         self._decoder = mavlink.MAVLink(None)
-        self._decoder.robust_parsing = True
         self._transport: asyncio.DatagramTransport | None = None
         self._queue: asyncio.Queue[mavlink.MAVLink_message] | None = None
         self.peer: tuple[str, int] | None = (
             (address.host, address.port) if address.mode == "udpout" else None
         )
         self.last_sender: tuple[str, int] | None = None
+        self._batch: list[bytes] | None = None
+        self._batch_bytes = 0
 
     @classmethod
     async def open(
@@ -120,27 +127,60 @@ class MavlinkUdp(asyncio.DatagramProtocol):
         self.stats.send_errors += 1  # ICMP refused: nobody listening yet, not an error
 
     def _decode(self, data: bytes) -> list[mavlink.MAVLink_message] | None:
-        """Decode one datagram; None if any part of it is malformed (it is then dropped whole)."""
-        decoder = self._decoder
-        try:
-            messages = decoder.parse_buffer(data) or []
-        except mavlink.MAVError:
-            messages = None
-        if decoder.buf_len() != 0:  # truncated tail: forget it so it cannot spoil the next datagram
-            decoder.buf = bytearray()
-            decoder.buf_index = 0
-            decoder.expected_length = mavlink.HEADER_LEN_V1 + 2
-            messages = None
-        if not messages or any(m.get_type() == "BAD_DATA" for m in messages):
-            return None
-        return messages
+        """Decode one datagram; None if any part of it is malformed (it is then dropped whole).
+
+        A datagram holds whole packets, so it is cut at each packet's length field and every packet
+        goes straight to pymavlink's ``decode`` (CRC, signature, payload), not byte by byte through
+        its stream parser.
+        """
+        messages = []
+        decode = self._decoder.decode
+        start, size = 0, len(data)
+        while start < size:
+            end = _packet_end(data, start)
+            if end is None:
+                return None
+            try:
+                msg = decode(bytearray(data[start:end]))
+            except mavlink.MAVError:
+                return None
+            messages.append(msg)
+            start = end
+        return messages or None
 
     def write(self, buf: bytes) -> None:
-        """Send one encoded packet to the peer (pymavlink calls this from ``mav.send``)."""
+        """Send one encoded packet to the peer (pymavlink calls this from ``mav.send``).
+
+        Inside :meth:`batch` the packet is held and goes out with the block's others.
+        """
         if self._transport is None or self.peer is None:
             return
         self.stats.messages_sent += 1
-        self._transport.sendto(bytes(buf), self.peer)
+        if self._batch is None:
+            self._transport.sendto(bytes(buf), self.peer)
+            return
+        if self._batch_bytes + len(buf) > MAX_DATAGRAM_BYTES:
+            self._flush()
+        self._batch.append(bytes(buf))
+        self._batch_bytes += len(buf)
+
+    @contextlib.contextmanager
+    def batch(self) -> Iterator[None]:
+        """Hold the packets written in the block and send them together at its end (nestable)."""
+        if self._batch is not None:
+            yield
+            return
+        self._batch, self._batch_bytes = [], 0
+        try:
+            yield
+        finally:
+            self._flush()
+            self._batch = None
+
+    def _flush(self) -> None:
+        if self._batch and self._transport is not None and self.peer is not None:
+            self._transport.sendto(b"".join(self._batch), self.peer)
+        self._batch, self._batch_bytes = [], 0
 
     def send(self, msg: mavlink.MAVLink_message) -> None:
         """Encode and send a message built by ``link.mav.<name>_encode(...)``."""
@@ -158,4 +198,19 @@ class MavlinkUdp(asyncio.DatagramProtocol):
             self._transport = None
 
 
-__all__ = ["AddressError", "LinkStats", "MavlinkUdp", "mavlink"]
+def _packet_end(data: bytes, start: int) -> int | None:
+    """Where the MAVLink 1 or 2 packet starting at ``data[start]`` ends; None if it cannot be one."""
+    marker = data[start]
+    if marker == mavlink.PROTOCOL_MARKER_V2:
+        if start + 3 > len(data) or data[start + 2] & ~mavlink.MAVLINK_IFLAG_SIGNED:
+            return None
+        signature = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN if data[start + 2] else 0
+        end = start + mavlink.HEADER_LEN_V2 + data[start + 1] + 2 + signature
+    elif marker == mavlink.PROTOCOL_MARKER_V1 and start + 2 <= len(data):
+        end = start + mavlink.HEADER_LEN_V1 + data[start + 1] + 2
+    else:
+        return None
+    return end if end <= len(data) else None
+
+
+__all__ = ["MAX_DATAGRAM_BYTES", "AddressError", "LinkStats", "MavlinkUdp", "mavlink"]

@@ -7,7 +7,10 @@ item / landed state / flight phase from HEARTBEAT, MISSION_CURRENT and EXTENDED_
 
 The clock is the newest ``time_usec`` (HIL_STATE_QUATERNION) or ``time_boot_ms`` (the autopilot's
 messages) seen; both count simulated time from the start of the simulation. Each row holds the latest
-value of every column at its tick.
+value of every column at its tick, and, for truth, estimated position, estimated attitude and the
+reference, the simulated time that value was sampled at (``*_time_s``): the streams run at 25, 10, 20
+and 10 Hz, so a row's values can be up to 100 ms apart; comparisons between them (estimate against
+truth) use these times, not the row's.
 """
 
 from __future__ import annotations
@@ -38,8 +41,12 @@ STATE_COLUMNS = (
     "{}_r_radps",
 )
 TEXT_COLUMNS = ("landed_state", "mode", "phase")
+SAMPLE_TIME_COLUMNS = ("truth_time_s", "est_pos_time_s", "est_att_time_s", "ref_time_s")
+"""Simulated time (s) of the HIL_STATE_QUATERNION, LOCAL_POSITION_NED, ATTITUDE and
+POSITION_TARGET_LOCAL_NED whose values a row holds."""
 COLUMNS = (
     "time_s",
+    *SAMPLE_TIME_COLUMNS,
     *(c.format("truth") for c in STATE_COLUMNS),
     *(c.format("est") for c in STATE_COLUMNS),
     *(f"ref_{a}_m" for a in AXES),
@@ -135,6 +142,7 @@ class TelemetryCsv:
 
     def _on_truth(self, msg: mavlink.MAVLink_message) -> None:
         self._advance(msg.time_usec)
+        self._values["truth_time_s"] = msg.time_usec / 1e6
         if self._home is not None:
             pos = geodetic_to_ned(msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1e3, *self._home)
             self._set_state("truth", (float(pos[0]), float(pos[1]), float(pos[2])), 0)
@@ -144,15 +152,18 @@ class TelemetryCsv:
 
     def _on_local_position(self, msg: mavlink.MAVLink_message) -> None:
         self._advance(msg.time_boot_ms * 1000)
+        self._values["est_pos_time_s"] = msg.time_boot_ms / 1e3
         self._set_state("est", (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz), 0)
 
     def _on_attitude(self, msg: mavlink.MAVLink_message) -> None:
         self._advance(msg.time_boot_ms * 1000)
+        self._values["est_att_time_s"] = msg.time_boot_ms / 1e3
         angles = (msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
         self._set_state("est", angles, 6)
 
     def _on_reference(self, msg: mavlink.MAVLink_message) -> None:
         self._advance(msg.time_boot_ms * 1000)
+        self._values["ref_time_s"] = msg.time_boot_ms / 1e3
         mask = msg.type_mask
         fields = (("ref_n_m", msg.x), ("ref_e_m", msg.y), ("ref_d_m", msg.z))
         fields += (("ref_vn_mps", msg.vx), ("ref_ve_mps", msg.vy), ("ref_vd_mps", msg.vz))
@@ -235,6 +246,25 @@ class FlightLog:
     def est_pos(self) -> np.ndarray:
         """Estimated position, (n, 3) NED (m)."""
         return np.column_stack([self[f"est_{a}_m"] for a in AXES])
+
+    def ref_pos(self) -> np.ndarray:
+        """Reference position, (n, 3) NED (m)."""
+        return np.column_stack([self[f"ref_{a}_m"] for a in AXES])
+
+    def sample_rows(self, time_column: str) -> tuple[np.ndarray, np.ndarray]:
+        """The rows where a new sample of one message first appears, and its sample times (s).
+
+        ``time_column`` is one of :data:`SAMPLE_TIME_COLUMNS`. Each message is then counted once, at
+        the time it was sampled, however many rows held it. A log without that column (written before
+        it existed, or built by hand) has every row count as a sample taken at the row's time.
+        """
+        stamps = self.columns[time_column]
+        if not np.isfinite(stamps).any():
+            return np.arange(len(self)), self.time_s.copy()
+        finite = np.isfinite(stamps)
+        new = finite & np.concatenate(([True], stamps[1:] != stamps[:-1]))
+        rows = np.nonzero(new)[0]
+        return rows, stamps[rows]
 
 
 def read_flight_csv(path: Path) -> FlightLog:

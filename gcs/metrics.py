@@ -1,14 +1,23 @@
-"""Flight metrics of one square flight, computed from ``telemetry.csv`` (all on truth unless named ``est_``).
+"""Flight metrics of one square flight, computed from ``telemetry.csv`` (on truth unless named ``est_``).
 
-Definitions (docs/gcs.md has the long form):
+Definitions (docs/gcs.md has the long form). Every message is counted once, at the simulated time it
+was sampled (the CSV's ``*_time_s`` columns), however many rows held it:
 
-- takeoff step response on true altitude above home, from liftoff (first sample 0.1 m above the
-  altitude at arming) to the start of the landing: rise time to 95 % of the takeoff altitude,
-  overshoot in % of it, settling time into a band of ±2 % / ±5 % of it (``None`` if it never stays in);
-- cross-track error: horizontal distance to the square path (the closed polyline of its corners);
-  ``straight`` leaves out samples within 1.5 m of a corner, ``full`` keeps them; both over the legs;
-- altitude RMSE over the legs against the takeoff altitude;
-- EKF error: RMSE of |estimated − true| position (3-D) and of the attitude error angle, while armed.
+- takeoff step response on true altitude above home, from liftoff (0.1 m above the altitude at arming)
+  to the start of the landing: rise time to 95 % of the takeoff altitude, overshoot in % of it,
+  settling time into a band of ±2 % / ±5 % of it (``None`` if it does not stay in); threshold
+  crossings are interpolated between samples. ``est_takeoff_*``: the same on the estimated altitude
+  (what the controller saw);
+- cross-track error: horizontal distance to the square path (the closed polyline of its corners),
+  over the leg phases only (takeoff and landing left out); ``straight`` leaves out samples within
+  1.5 m of a corner, ``full`` keeps them. ``est_ref_lateral_*``: the estimate's distance from the
+  reference at the same time, across the leg (the controller's own tracking error, without the
+  reference's own distance from the path);
+- altitude RMSE over the legs against the takeoff altitude (truth and estimate);
+- control activity: RMS of the true roll and pitch rate on the straight legs (flying straight at
+  constant speed needs none: this is how much the vehicle is jostled to hold the line);
+- EKF error: estimated minus true position (3-D, horizontal, vertical) and the attitude error angle,
+  while armed, with the truth interpolated to each estimate's own sample time.
 """
 
 from __future__ import annotations
@@ -19,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightkit.frames import quat_from_euler
-from gcs.csvlog import FlightLog
+from gcs.csvlog import AXES, FlightLog
 
 TAKEOFF_PHASE = "takeoff"
 LEG_PHASES = ("leg1", "leg2", "leg3", "leg4")
@@ -27,6 +36,8 @@ LAND_PHASE = "land"
 LIFTOFF_HEIGHT_M = 0.1
 CORNER_EXCLUSION_M = 1.5
 RISE_FRACTION = 0.95
+MAX_INTERPOLATION_GAP_S = 0.2
+"""Truth (25 Hz) and reference (10 Hz) are interpolated between samples at most this far apart."""
 
 
 def square_corners_ne(side_m: float) -> np.ndarray:
@@ -65,6 +76,53 @@ def peak(values: np.ndarray) -> float | None:
     return float(v.max()) if v.size else None
 
 
+def interpolate_at(
+    query_s: np.ndarray, time_s: np.ndarray, values: np.ndarray, max_gap_s: float = MAX_INTERPOLATION_GAP_S
+) -> np.ndarray:
+    """``values`` (n, k) sampled at increasing ``time_s`` (n,), linearly interpolated at ``query_s`` (m,).
+
+    NaN where a query lies outside the samples or between two samples more than ``max_gap_s`` apart.
+    """
+    out = np.full((len(query_s), values.shape[1]), np.nan)
+    if len(time_s) == 0 or len(query_s) == 0:
+        return out
+    if len(time_s) == 1:
+        hit = query_s == time_s[0]
+        out[hit] = values[0]
+        return out
+    i1 = np.clip(np.searchsorted(time_s, query_s, side="left"), 1, len(time_s) - 1)
+    i0 = i1 - 1
+    span = time_s[i1] - time_s[i0]
+    inside = (query_s >= time_s[0]) & (query_s <= time_s[-1]) & (span <= max_gap_s) & (span > 0)
+    w = np.where(inside, (query_s - time_s[i0]) / np.where(span > 0, span, 1.0), 0.0)[:, None]
+    out[inside] = ((1.0 - w) * values[i0] + w * values[i1])[inside]
+    return out
+
+
+@dataclass(frozen=True)
+class Samples:
+    """The distinct samples of one message in a log: the row first holding each, its time, its values."""
+
+    rows: np.ndarray  # (n,) row index
+    time_s: np.ndarray  # (n,) simulated time it was sampled
+    values: np.ndarray  # (n, k)
+
+
+def samples(log: FlightLog, time_column: str, columns: list[str]) -> Samples:
+    """The samples of ``columns`` (one message) in time order, one per message (see ``sample_rows``)."""
+    rows, time_s = log.sample_rows(time_column)
+    order = np.argsort(time_s, kind="stable")
+    rows, time_s = rows[order], time_s[order]
+    keep = np.concatenate(([True], np.diff(time_s) > 0)) if len(time_s) else np.zeros(0, dtype=bool)
+    rows, time_s = rows[keep], time_s[keep]
+    values = np.column_stack([log[c][rows] for c in columns]) if len(rows) else np.zeros((0, len(columns)))
+    return Samples(rows, time_s, values)
+
+
+def _position_samples(log: FlightLog, prefix: str, time_column: str) -> Samples:
+    return samples(log, time_column, [f"{prefix}_{a}_m" for a in AXES])
+
+
 @dataclass(frozen=True)
 class StepResponse:
     """Takeoff altitude step response; times from liftoff (s), overshoot in % of the target."""
@@ -76,39 +134,81 @@ class StepResponse:
     settling_time_5pct_s: float | None
 
 
+def _crossing_time(time_s: np.ndarray, y: np.ndarray, i: int, level: float) -> float:
+    """When ``y`` reaches ``level`` between samples i − 1 and i (linear; sample i's time if i == 0)."""
+    if i == 0 or y[i] == y[i - 1]:
+        return float(time_s[i])
+    w = (level - y[i - 1]) / (y[i] - y[i - 1])
+    return float(time_s[i - 1] + min(max(w, 0.0), 1.0) * (time_s[i] - time_s[i - 1]))
+
+
 def step_response(time_s: np.ndarray, alt_m: np.ndarray, target_m: float) -> StepResponse:
-    """Step metrics of ``alt_m`` (rising from its first sample to ``target_m``) over the given window."""
-    finite = np.isfinite(alt_m)
+    """Step metrics of ``alt_m`` (rising from its first sample to ``target_m``) over the given window.
+
+    Liftoff, rise and settling instants are interpolated between the samples around each crossing.
+    """
+    finite = np.isfinite(alt_m) & np.isfinite(time_s)
     time_s, alt_m = time_s[finite], alt_m[finite]
     if alt_m.size == 0:
         return StepResponse(None, None, None, None, None)
-    lifted = np.nonzero(alt_m > alt_m[0] + LIFTOFF_HEIGHT_M)[0]
+    liftoff_level = alt_m[0] + LIFTOFF_HEIGHT_M
+    lifted = np.nonzero(alt_m > liftoff_level)[0]
     if lifted.size == 0:
         return StepResponse(None, None, None, None, None)
-    t0 = float(time_s[lifted[0]])
-    risen = np.nonzero(alt_m >= RISE_FRACTION * target_m)[0]
-    rise = float(time_s[risen[0]]) - t0 if risen.size else None
+    t0 = _crossing_time(time_s, alt_m, int(lifted[0]), liftoff_level)
+    rise_level = RISE_FRACTION * target_m
+    risen = np.nonzero(alt_m >= rise_level)[0]
+    rise = _crossing_time(time_s, alt_m, int(risen[0]), rise_level) - t0 if risen.size else None
     overshoot = max(0.0, (float(alt_m.max()) - target_m) / target_m * 100.0)
 
     def settling(band: float) -> float | None:
         outside = np.nonzero(np.abs(alt_m - target_m) > band * target_m)[0]
-        if outside.size and outside[-1] == alt_m.size - 1:
+        if outside.size == 0:
+            return 0.0
+        last_out = int(outside[-1])
+        if last_out == alt_m.size - 1:
             return None
-        last_out = outside[-1] if outside.size else lifted[0]
-        return float(time_s[min(last_out + 1, alt_m.size - 1)]) - t0
+        edge = target_m * (1.0 + band) if alt_m[last_out] > target_m else target_m * (1.0 - band)
+        return _crossing_time(time_s, alt_m, last_out + 1, edge) - t0
 
     return StepResponse(t0, rise, overshoot if risen.size else None, settling(0.02), settling(0.05))
 
 
-def attitude_error_rad(log: FlightLog) -> np.ndarray:
-    """Angle (rad) of the rotation between estimated and true attitude, per row."""
-    names = ("roll_rad", "pitch_rad", "yaw_rad")
-    truth = np.column_stack([log[f"truth_{n}"] for n in names])
-    est = np.column_stack([log[f"est_{n}"] for n in names])
-    out = np.full(len(log), np.nan)
-    for i in np.nonzero(np.isfinite(truth).all(axis=1) & np.isfinite(est).all(axis=1))[0]:
-        dot = abs(float(quat_from_euler(*truth[i]) @ quat_from_euler(*est[i])))
-        out[i] = 2.0 * math.acos(min(1.0, dot))
+def attitude_quats(euler_rad: np.ndarray) -> np.ndarray:
+    """Quaternions (n, 4) of Z-Y-X Euler angles (n, 3); NaN rows stay NaN."""
+    out = np.full((len(euler_rad), 4), np.nan)
+    for i in np.nonzero(np.isfinite(euler_rad).all(axis=1))[0]:
+        out[i] = quat_from_euler(*euler_rad[i])
+    return out
+
+
+def interpolate_quats(query_s: np.ndarray, time_s: np.ndarray, quats: np.ndarray) -> np.ndarray:
+    """Quaternions (n, 4) at ``time_s`` normalised-linearly interpolated at ``query_s`` (shortest way)."""
+    aligned = quats.copy()
+    for i in range(1, len(aligned)):  # same hemisphere as the previous sample
+        if float(aligned[i] @ aligned[i - 1]) < 0.0:
+            aligned[i] = -aligned[i]
+    q = interpolate_at(query_s, time_s, aligned)
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def angle_between_rad(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
+    """Angle (rad) of the rotation between two attitude series (n, 4); NaN where either is NaN."""
+    dot = np.abs(np.einsum("ij,ij->i", q_a, q_b))
+    return 2.0 * np.arccos(np.minimum(1.0, dot))
+
+
+def _lateral_error_m(log: FlightLog, est: Samples, corners: np.ndarray) -> np.ndarray:
+    """Across-the-leg part of estimate minus reference (m), at each estimate sample (NaN off the legs)."""
+    ref = _position_samples(log, "ref", "ref_time_s")
+    ref_at = interpolate_at(est.time_s, ref.time_s, ref.values[:, :2])
+    out = np.full(len(est.time_s), np.nan)
+    phase = log["phase"][est.rows]
+    for k, name in enumerate(LEG_PHASES):
+        along = corners[k + 1] - corners[k]
+        normal = np.array([-along[1], along[0]]) / max(float(np.linalg.norm(along)), 1e-12)
+        sel = phase == name
+        out[sel] = np.abs((est.values[sel, :2] - ref_at[sel]) @ normal)
     return out
 
 
@@ -117,34 +217,69 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
     phase = log["phase"]
     armed = log["armed"] == 1
     legs = np.isin(phase, LEG_PHASES)
-    climb_and_legs = armed & (np.isin(phase, LEG_PHASES) | (phase == TAKEOFF_PHASE))
-    climb_and_legs &= np.cumsum(phase == LAND_PHASE) == 0  # up to the landing
-    truth = log.truth_pos()
-    est = log.est_pos()
-    step = step_response(log.time_s[climb_and_legs], -truth[climb_and_legs, 2], alt_m)
+    window = armed & (legs | (phase == TAKEOFF_PHASE)) & (np.cumsum(phase == LAND_PHASE) == 0)
+    truth = _position_samples(log, "truth", "truth_time_s")
+    est = _position_samples(log, "est", "est_pos_time_s")
     corners = square_corners_ne(side_m)
-    truth_xte = cross_track_m(truth[legs, :2], corners)
-    est_xte = cross_track_m(est[legs, :2], corners)
-    straight = ~near_corners(truth[legs, :2], corners, CORNER_EXCLUSION_M)
-    est_straight = ~near_corners(est[legs, :2], corners, CORNER_EXCLUSION_M)
+
+    def step(s: Samples) -> StepResponse:
+        w = window[s.rows]
+        return step_response(s.time_s[w], -s.values[w, 2], alt_m)
+
+    def cross_track(s: Samples) -> tuple[np.ndarray, np.ndarray]:
+        ne = s.values[legs[s.rows], :2]
+        return cross_track_m(ne, corners), ~near_corners(ne, corners, CORNER_EXCLUSION_M)
+
+    truth_step, est_step = step(truth), step(est)
+    truth_xte, truth_straight = cross_track(truth)
+    # roll and pitch rates come in the same message as the true position: the same samples
+    rates = samples(log, "truth_time_s", ["truth_p_radps", "truth_q_radps"]).values[legs[truth.rows]]
+    tilt_rate = np.linalg.norm(rates[truth_straight], axis=1)
+    est_xte, est_straight = cross_track(est)
+    on_legs_est = legs[est.rows]
+    lateral = _lateral_error_m(log, est, corners)[on_legs_est][est_straight]
+
+    armed_est = armed[est.rows]
+    pos_err = est.values[armed_est] - interpolate_at(est.time_s[armed_est], truth.time_s, truth.values)
+    att_err = _attitude_error_rad(log)
     armed_times = log.time_s[armed]
     return {
         "armed_time_s": float(armed_times[-1] - armed_times[0]) if armed_times.size > 1 else None,
-        "takeoff_liftoff_time_s": step.liftoff_time_s,
-        "takeoff_rise_time_s": step.rise_time_s,
-        "takeoff_overshoot_pct": step.overshoot_pct,
-        "takeoff_settling_time_2pct_s": step.settling_time_2pct_s,
-        "takeoff_settling_time_5pct_s": step.settling_time_5pct_s,
-        "cross_track_straight_rmse_m": rms(truth_xte[straight]),
-        "cross_track_straight_max_m": peak(truth_xte[straight]),
+        "takeoff_liftoff_time_s": truth_step.liftoff_time_s,
+        "takeoff_rise_time_s": truth_step.rise_time_s,
+        "takeoff_overshoot_pct": truth_step.overshoot_pct,
+        "takeoff_settling_time_2pct_s": truth_step.settling_time_2pct_s,
+        "takeoff_settling_time_5pct_s": truth_step.settling_time_5pct_s,
+        "cross_track_straight_rmse_m": rms(truth_xte[truth_straight]),
+        "cross_track_straight_max_m": peak(truth_xte[truth_straight]),
         "cross_track_full_rmse_m": rms(truth_xte),
         "cross_track_full_max_m": peak(truth_xte),
-        "alt_legs_rmse_m": rms(-truth[legs, 2] - alt_m),
-        "ekf_pos_rmse_m": rms(np.linalg.norm(est[armed] - truth[armed], axis=1)),
-        "ekf_att_rmse_deg": _deg(rms(attitude_error_rad(log)[armed])),
+        "alt_legs_rmse_m": rms(-truth.values[legs[truth.rows], 2] - alt_m),
+        "tilt_rate_straight_rms_dps": _deg(rms(tilt_rate)),
+        "ekf_pos_rmse_m": rms(np.linalg.norm(pos_err, axis=1)),
+        "ekf_pos_horizontal_rmse_m": rms(np.linalg.norm(pos_err[:, :2], axis=1)),
+        "ekf_pos_vertical_rmse_m": rms(pos_err[:, 2]),
+        "ekf_att_rmse_deg": _deg(rms(att_err)),
         "est_cross_track_straight_rmse_m": rms(est_xte[est_straight]),
         "est_cross_track_straight_max_m": peak(est_xte[est_straight]),
+        "est_ref_lateral_straight_rmse_m": rms(lateral),
+        "est_ref_lateral_straight_max_m": peak(lateral),
+        "est_alt_legs_rmse_m": rms(-est.values[on_legs_est, 2] - alt_m),
+        "est_takeoff_rise_time_s": est_step.rise_time_s,
+        "est_takeoff_overshoot_pct": est_step.overshoot_pct,
+        "est_takeoff_settling_time_2pct_s": est_step.settling_time_2pct_s,
+        "est_takeoff_settling_time_5pct_s": est_step.settling_time_5pct_s,
     }
+
+
+def _attitude_error_rad(log: FlightLog) -> np.ndarray:
+    """Attitude error angle at each estimated-attitude sample while armed, truth interpolated to it."""
+    names = ("roll_rad", "pitch_rad", "yaw_rad")
+    truth = samples(log, "truth_time_s", [f"truth_{n}" for n in names])
+    est = samples(log, "est_att_time_s", [f"est_{n}" for n in names])
+    armed = log["armed"][est.rows] == 1
+    truth_q = interpolate_quats(est.time_s[armed], truth.time_s, attitude_quats(truth.values))
+    return angle_between_rad(attitude_quats(est.values[armed]), truth_q)
 
 
 def _deg(value_rad: float | None) -> float | None:

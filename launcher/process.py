@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import ctypes
 import logging
 import os
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from flightkit.cli import READY_MARKER
@@ -25,18 +27,42 @@ def _die_with_parent() -> None:
         pass
 
 
+def _child_setup(cpus: frozenset[int] | None) -> Callable[[], None]:
+    """What the child runs before ``exec``: die with the launcher, and run only on ``cpus`` if given."""
+
+    def setup() -> None:
+        _die_with_parent()
+        if cpus:
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(0, cpus)
+
+    return setup
+
+
 class ComponentError(RuntimeError):
     """A component failed to start or stopped while the run needed it."""
 
 
 class Component:
-    """A child process (``python -m <module> args``) whose stdout and stderr go to ``log_path``."""
+    """A child process (``python -m <module> args``) whose stdout and stderr go to ``log_path``.
 
-    def __init__(self, name: str, module: str, args: list[str], log_path: Path, echo: bool = False) -> None:
+    ``cpus``, if given, are the only CPUs it (and every thread it starts) may run on.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        module: str,
+        args: list[str],
+        log_path: Path,
+        echo: bool = False,
+        cpus: frozenset[int] | None = None,
+    ) -> None:
         self.name = name
         self.argv = [sys.executable, "-m", module, *args]
         self.log_path = log_path
         self.echo = echo
+        self.cpus = cpus
         self.process: asyncio.subprocess.Process | None = None
         self._pump: asyncio.Task[None] | None = None
         self._ready = asyncio.Event()
@@ -51,7 +77,7 @@ class Component:
             stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.STDOUT,
             start_new_session=True,
-            preexec_fn=_die_with_parent,
+            preexec_fn=_child_setup(self.cpus),
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
         )
         self._pump = asyncio.create_task(self._copy_output())

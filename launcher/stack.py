@@ -5,12 +5,19 @@
 
 Leaving the block (normally, on an exception, on cancellation by Ctrl-C) stops every process; a
 component that exits while the ground station runs stops the run with :class:`ComponentError`.
+
+With more than one CPU the plant and the autopilot share one CPU and the ground station gets the
+others (``pin_lockstep``). In lockstep the two take turns, so one CPU is all they can use, and on
+one CPU each hand-over is a plain task switch; across two CPUs every hand-over wakes an idle CPU,
+which on a virtual machine costs ~100 µs a time, more than the frame's work
+(``bench/bench_stack.py``).
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
+import os
 from pathlib import Path
 from types import TracebackType
 
@@ -20,6 +27,18 @@ from launcher.process import Component, ComponentError
 log = logging.getLogger("launcher")
 
 READY_TIMEOUT_S = 60.0
+
+
+def cpu_split() -> tuple[frozenset[int], frozenset[int]] | None:
+    """(the CPU of the lockstep pair, the CPUs of everything else) of this process's CPUs; None on
+    one CPU or where affinity is not supported."""
+    try:
+        cpus = sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return None
+    if len(cpus) < 2:
+        return None
+    return frozenset(cpus[-1:]), frozenset(cpus[:-1])
 
 
 class Stack:
@@ -34,6 +53,7 @@ class Stack:
         sitl_args: list[str] | None = None,
         autopilot_args: list[str] | None = None,
         echo_gcs: bool = False,
+        pin_lockstep: bool = True,
     ) -> None:
         self.run_dir = Path(run_dir)
         self.controller = controller
@@ -42,6 +62,8 @@ class Stack:
         self.sitl_args = list(sitl_args or [])
         self.autopilot_args = list(autopilot_args or [])
         self.echo_gcs = echo_gcs
+        split = cpu_split() if pin_lockstep else None
+        self.lockstep_cpus, self.other_cpus = split if split is not None else (None, None)
         self.sim_port, self.gcs_port, self.api_port = free_udp_ports(3)
         self.components: list[Component] = []
 
@@ -64,6 +86,7 @@ class Stack:
                 ["--listen", f"127.0.0.1:{self.sim_port}", "--speed", str(self.speed),
                  "--seed", str(self.seed), *self.sitl_args],
                 self.run_dir / "sitl.log",
+                cpus=self.lockstep_cpus,
             )
             await self._start(sitl)
             autopilot = Component(
@@ -73,6 +96,7 @@ class Stack:
                  "--gcs", f"udpout:127.0.0.1:{self.gcs_port}", "--api", f"udpout:127.0.0.1:{self.api_port}",
                  "--state-dir", str(self.run_dir / "autopilot-state"), *self.autopilot_args],
                 self.run_dir / "autopilot.log",
+                cpus=self.lockstep_cpus,
             )
             await self._start(autopilot)
         except BaseException:
@@ -96,7 +120,8 @@ class Stack:
         Raises :class:`ComponentError` if the plant or the autopilot exits first.
         """
         gcs = Component(
-            "gcs", "gcs", [*args, "--connect", self.gcs_url], self.run_dir / "gcs.log", self.echo_gcs
+            "gcs", "gcs", [*args, "--connect", self.gcs_url], self.run_dir / "gcs.log", self.echo_gcs,
+            cpus=self.other_cpus,
         )
         self.components.append(gcs)
         await gcs.start()

@@ -2,10 +2,12 @@
 
 Lockstep over one ``udpin`` :class:`~flightkit.transport.MavlinkUdp`. Nothing happens before the
 autopilot's first HEARTBEAT; from then on, for each frame at simulated time t the bridge sends the
-frame's datagrams, waits for the HIL_ACTUATOR_CONTROLS with ``time_usec == t`` (stale ones are
-ignored), re-sends the same bytes after a short wall-clock timeout, and only then advances the plant.
-A HEARTBEAT from a new address (a restarted autopilot) makes that address the peer and gets it the
-pending frame at once. ``speed`` > 0 throttles simulated time to ``speed`` × wall time.
+frame's packets in one datagram, waits for the HIL_ACTUATOR_CONTROLS with ``time_usec == t`` (stale
+ones are ignored), re-sends the same bytes after a short wall-clock timeout, and only then advances
+the plant. The loop runs in the receive callback: an answer advances the plant and sends the next
+frame at once, with no task switch in between. A HEARTBEAT from a new address (a restarted
+autopilot) makes that address the peer and gets it the pending frame at once. ``speed`` > 0
+throttles simulated time to ``speed`` × wall time.
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ RESEND_TIMEOUT_S = 0.05
 
 MAX_THROTTLE_LAG_S = 0.25
 """When the plant falls further than this behind ``speed`` × wall time it stops trying to catch up."""
+
+_TIMER_SLACK_S = 1e-3
+"""A timer may run a hair before its time; a re-send that is due this soon counts as due."""
 
 
 @dataclass
@@ -50,17 +55,22 @@ class HilBridge:
         self.stats = BridgeStats()
         self.link: MavlinkUdp | None = None
         self._peer: tuple[str, int] | None = None
-        self._started: asyncio.Future[None] | None = None
-        self._answer: asyncio.Future[MotorCommands | None] | None = None
+        self._done: asyncio.Future[None] | None = None  # stop() or a failure of the plant
+        self._waiting = False  # the pending frame is sent and not answered yet
         self._pending_us = -1
-        self._pending: list[bytes] = []
-        self._resend_handle: asyncio.TimerHandle | None = None
+        self._pending = b""
+        self._sent_s = 0.0  # loop time of the pending frame's latest send
+        self._watchdog: asyncio.TimerHandle | None = None
+        self._next_frame: asyncio.TimerHandle | None = None  # a throttled frame waiting for its time
+        self._wall_anchor_s = self._sim_anchor_s = 0.0
         self._stopping = False
+        self._loop: asyncio.AbstractEventLoop | None = None
 
     async def open(self, host: str, port: int) -> None:
         """Bind ``host:port``; raises :class:`~flightkit.addresses.AddressError` when it cannot."""
         self.link = await MavlinkUdp.open(LinkAddress("udpin", host, port), 1, 1, self._on_message)
-        self._started = asyncio.get_running_loop().create_future()
+        self._loop = asyncio.get_running_loop()
+        self._done = self._loop.create_future()
 
     def close(self) -> None:
         """Close the socket."""
@@ -68,39 +78,23 @@ class HilBridge:
             self.link.close()
 
     def stop(self) -> None:
-        """Make :meth:`run` return after the current step (safe from a signal handler)."""
+        """Make :meth:`run` return; no frame is sent after this (safe from a signal handler)."""
         self._stopping = True
-        for future in (self._started, self._answer):
-            if future is not None and not future.done():
-                future.set_result(None)
+        if self._done is not None and not self._done.done():
+            self._done.set_result(None)
 
     async def run(self) -> None:
-        """Wait for the autopilot, then run the lockstep loop until :meth:`stop`."""
-        assert self._started is not None, "open() first"
-        await self._started
-        loop = asyncio.get_running_loop()
-        plant = self.plant
-        wall_anchor_s, sim_anchor_s = loop.time(), plant.time_s
-        while not self._stopping:
-            self._pending_us = plant.time_us
-            self._pending = plant.frame()
-            self._answer = loop.create_future()
-            self._send_pending()
-            self._resend_handle = loop.call_later(self.resend_timeout_s, self._resend)
-            try:
-                commands = await self._answer
-            finally:
-                self._resend_handle.cancel()
-            if commands is None:
-                break
-            plant.advance(commands)
-            self.stats.frames_answered += 1
-            if self.speed > 0.0:
-                delay_s = wall_anchor_s + (plant.time_s - sim_anchor_s) / self.speed - loop.time()
-                if delay_s > 0.0:
-                    await asyncio.sleep(delay_s)
-                elif delay_s < -MAX_THROTTLE_LAG_S:
-                    wall_anchor_s, sim_anchor_s = loop.time(), plant.time_s
+        """Wait for the autopilot, then run the lockstep loop until :meth:`stop`.
+
+        An error of the plant (raised in the receive callback) is raised here.
+        """
+        assert self._done is not None, "open() first"
+        try:
+            await self._done
+        finally:
+            for handle in (self._watchdog, self._next_frame):
+                if handle is not None:
+                    handle.cancel()
 
     def summary(self) -> str:
         """One line of counters for the exit log."""
@@ -113,18 +107,60 @@ class HilBridge:
             f"touchdowns {p.touchdowns}, hard landings {p.hard_landings}"
         )
 
-    def _send_pending(self) -> None:
-        assert self.link is not None
-        for datagram in self._pending:
-            self.link.write(datagram)
+    # -- the lockstep loop --------------------------------------------------------------------------
 
-    def _resend(self) -> None:
-        if self._answer is None or self._answer.done():
+    def _start(self) -> None:
+        loop = self._loop
+        assert loop is not None
+        self._wall_anchor_s, self._sim_anchor_s = loop.time(), self.plant.time_s
+        self._send_frame()
+        self._watchdog = loop.call_at(self._sent_s + self.resend_timeout_s, self._watch)
+
+    def _send_frame(self) -> None:
+        """Make the frame at the plant's time the pending one and send it."""
+        self._next_frame = None
+        if self._stopping:
             return
-        self.stats.resends += 1
-        log.debug("no answer for t=%d us: re-sending", self._pending_us)
+        plant = self.plant
+        self._pending_us = plant.time_us
+        self._pending = b"".join(plant.frame())
+        self._waiting = True
         self._send_pending()
-        self._resend_handle = asyncio.get_running_loop().call_later(self.resend_timeout_s, self._resend)
+
+    def _send_pending(self) -> None:
+        assert self.link is not None and self._loop is not None
+        self.link.write(self._pending)
+        self._sent_s = self._loop.time()
+
+    def _advance(self, commands: MotorCommands) -> None:
+        """Apply the answer, then send the next frame now or, throttled, when its wall time comes."""
+        plant = self.plant
+        plant.advance(commands)
+        self.stats.frames_answered += 1
+        if self.speed > 0.0:
+            loop = self._loop
+            assert loop is not None
+            delay_s = self._wall_anchor_s + (plant.time_s - self._sim_anchor_s) / self.speed - loop.time()
+            if delay_s > 0.0:
+                self._next_frame = loop.call_later(delay_s, self._send_frame)
+                return
+            if delay_s < -MAX_THROTTLE_LAG_S:
+                self._wall_anchor_s, self._sim_anchor_s = loop.time(), plant.time_s
+        self._send_frame()
+
+    def _watch(self) -> None:
+        """Re-send the pending frame once it has waited ``resend_timeout_s``; then look again when due."""
+        loop = self._loop
+        assert loop is not None
+        now_s = loop.time()
+        if self._waiting and now_s >= self._sent_s + self.resend_timeout_s - _TIMER_SLACK_S:
+            self.stats.resends += 1
+            log.debug("no answer for t=%d us: re-sending", self._pending_us)
+            self._send_pending()
+        next_s = self._sent_s + self.resend_timeout_s if self._waiting else now_s + self.resend_timeout_s
+        self._watchdog = loop.call_at(next_s, self._watch)
+
+    # -- receiving ----------------------------------------------------------------------------------
 
     def _on_message(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:
         kind = msg.get_type()
@@ -138,19 +174,20 @@ class HilBridge:
         if self._peer is None:
             self._peer = sender
             log.info("autopilot sysid %d at %s: starting lockstep", msg.get_srcSystem(), sender)
-            if self._started is not None and not self._started.done():
-                self._started.set_result(None)
+            if not self._stopping:
+                self._start()
         elif sender != self._peer:
             self.stats.peer_changes += 1
             log.info("new autopilot at %s (was %s): re-sending the pending frame", sender, self._peer)
             self._peer = sender
-            if self._answer is not None and not self._answer.done():
+            if self._waiting:
                 self._send_pending()
 
     def _on_actuators(self, msg: mavlink.MAVLink_hil_actuator_controls_message) -> None:
-        if self._answer is None or self._answer.done() or msg.time_usec != self._pending_us:
+        if not self._waiting or msg.time_usec != self._pending_us:
             self.stats.ignored_answers += 1
             return
+        self._waiting = False
         commands = []
         for value in msg.controls[:4]:
             if math.isnan(value):
@@ -159,4 +196,9 @@ class HilBridge:
             commands.append(min(1.0, max(0.0, value)))
         if not msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
             commands = [0.0, 0.0, 0.0, 0.0]
-        self._answer.set_result((commands[0], commands[1], commands[2], commands[3]))
+        try:
+            self._advance((commands[0], commands[1], commands[2], commands[3]))
+        except Exception as exc:  # in a receive callback: hand it to run() rather than to asyncio's log
+            assert self._done is not None
+            if not self._done.done():
+                self._done.set_exception(exc)

@@ -1,9 +1,10 @@
 """The plant without sockets: physics, wind and sensors on simulated time, producing HIL frames.
 
-One frame per IMU period. :meth:`Plant.frame` gives the encoded datagrams of the frame at
+One frame per IMU period. :meth:`Plant.frame` gives the encoded packets of the frame at
 :attr:`Plant.time_us` (HIL_GPS when a fix is delivered, HIL_STATE_QUATERNION at the truth rate, then
-HIL_SENSOR); :meth:`Plant.advance` applies the motor commands answering it for one IMU period of
-fixed physics steps. Every random stream comes from ``--seed`` through ``SeedSequence.spawn``.
+HIL_SENSOR; the bridge sends them as one datagram); :meth:`Plant.advance` applies the motor commands
+answering it for one IMU period of fixed physics steps. Every random stream comes from ``--seed``
+through ``SeedSequence.spawn``.
 """
 
 from __future__ import annotations
@@ -116,22 +117,22 @@ class Plant:
         return self.time_us / USEC_PER_S
 
     def frame(self) -> list[bytes]:
-        """The encoded datagrams of the frame at :attr:`time_us`; call once per frame."""
+        """The encoded packets of the frame at :attr:`time_us`, in sending order; call once per frame."""
         t, s = self.time_us, self.state
         wind = self.wind.wind_ned_mps
         home = self.config.home
-        datagrams = []
+        packets = []
         if self._gps_due.due(t):
             self.gps.measure(t, s.pos_ned_m, s.vel_ned_mps)
         fix = self.gps.pop_ready(t)
         if fix is not None:
-            datagrams.append(self.encoder.gps(t, fix))
+            packets.append(self.encoder.gps(t, fix))
         specific_force = self.model.specific_force_frd(s, wind)
         if self._truth_due.due(t):
             lat_lon_alt = ned_to_geodetic(s.pos_ned_m, home.lat_deg, home.lon_deg, home.alt_m)
             airspeed = math.dist(s.vel_ned_mps, wind)
             indicated = airspeed * math.sqrt(isa_density_ratio(lat_lon_alt[2]))
-            datagrams.append(
+            packets.append(
                 self.encoder.state_quaternion(t, s, lat_lon_alt, specific_force, airspeed, indicated)
             )
         if self._frame_mean is None:
@@ -148,8 +149,8 @@ class Plant:
         if self._baro_due.due(t):
             self._baro = self.baro.sample(home.alt_m - s.pos_ned_m[2])
             updated |= UPDATED_BARO
-        datagrams.append(self.encoder.sensor(t, imu, self._mag_frd_gauss, self._baro, updated))
-        return datagrams
+        packets.append(self.encoder.sensor(t, imu, self._mag_frd_gauss, self._baro, updated))
+        return packets
 
     def advance(self, commands: MotorCommands) -> None:
         """Hold the normalised motor commands (each in [0, 1]) for one frame period."""

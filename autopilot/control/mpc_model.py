@@ -2,11 +2,13 @@
 
 Per axis (NED, m, m/s, m/s²)::
 
-    ṗ = v
+    ṗ = v (+ c)
     v̇ = a − k v + d          k = drag / mass (nominal airframe), d = constant disturbance (estimated)
     ȧ = (u − a) / τ          a = acceleration the inner loop achieves, u = commanded acceleration
 
-discretised exactly (zero-order hold on u and d) at the MPC step. The augmented, Δu form of the paper's
+discretised exactly (zero-order hold on u and d) at the MPC step. ``c``, the estimate's drift (its
+position moving faster than its velocity explains, see :class:`DisturbanceObserver`), adds ``c · dt``
+to the position each step; the controller adds that term. The augmented, Δu form of the paper's
 eq (14–15) adds the previous input to the state, ``z = [p, v, a, u_prev]``, with the increment ``Δu``
 as decision variable: ``z⁺ = A z + B Δu + E d``. ``terminal_weight`` solves the discrete Riccati
 equation of that system for the stage weights, giving an infinite-horizon terminal cost.
@@ -18,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+
+from flightkit.frames import GRAVITY_MPS2
 
 AUG_STATES = 4
 """z = [position, velocity, achieved acceleration, previous command]."""
@@ -61,13 +65,25 @@ class AxisModel:
 
 
 class DisturbanceObserver:
-    """Per-axis constant-acceleration disturbance from the velocity residual, and the modelled lag state.
+    """Per-axis constant disturbances of the estimate's motion, and the modelled lag state.
 
-    Runs at the controller's call rate (50 Hz), not at the prediction step: each call the axis model,
+    Two constants per axis, both what makes the model explain the estimate it is fed:
+
+    - ``dist_mps2`` (d): an acceleration (wind, mass and drag error), from the velocity residual;
+    - ``drift_mps`` (c): the rate at which the estimated position moves beyond its estimated velocity,
+      ``ṗ̂ = v̂ + c``, from the position residual. A navigation filter whose velocity is off by a slowly
+      varying bias keeps pulling its position towards the fixes (each GPS update moves p̂ more than v̂
+      explains); without c a controller holding p̂ on the reference is left with an offset of c over its
+      position gain. ``c`` is that velocity bias (true velocity ≈ v̂ + c).
+
+    Runs at the controller's call rate (50 Hz), not at the prediction step. Each call the axis model,
     discretised for the time since the last call, predicts the velocity from the last estimate, modelled
-    achieved acceleration and applied command; the residual against the new velocity estimate, divided
-    by the disturbance's effect on velocity, moves ``d`` with time constant ``tau_s``. The achieved
-    acceleration is not measured: it is propagated through the lag from the applied commands.
+    achieved acceleration, applied command and ``d``; the residual against the new velocity estimate,
+    divided by the disturbance's effect on velocity, moves ``d`` with time constant ``tau_s``. The
+    drift needs no model: the position step minus what the two velocity estimates explain
+    (trapezoidal), per second, moves ``c`` with time constant ``drift_tau_s`` (0 keeps c at zero), so
+    model errors during manoeuvres do not leak into it. The achieved acceleration is not measured: it
+    is propagated through the lag from the applied commands.
     """
 
     def __init__(
@@ -76,40 +92,119 @@ class DisturbanceObserver:
         drags_per_s: tuple[float, float, float],
         tau_s: float,
         limit_mps2: float,
+        drift_tau_s: float = 0.0,
+        drift_limit_mps: float = 0.0,
     ) -> None:
         self._taus = taus_s
         self._drags = drags_per_s
         self._tau_s = tau_s
         self._limit = limit_mps2
+        self._drift_tau_s = drift_tau_s
+        self._drift_limit = drift_limit_mps if drift_tau_s > 0.0 else 0.0
         self._coeffs: dict[int, tuple[np.ndarray, ...]] = {}
         self.dist_mps2 = np.zeros(3)
+        self.drift_mps = np.zeros(3)
         self.acc_mps2 = np.zeros(3)
 
     def reset(self, acc_mps2: np.ndarray, dist_mps2: np.ndarray) -> None:
-        """Restart from a modelled achieved acceleration and a disturbance guess (NED m/s²)."""
+        """Restart from a modelled achieved acceleration and a disturbance guess (NED m/s²); no drift."""
         self.acc_mps2 = np.asarray(acc_mps2, dtype=float).copy()
         self.dist_mps2 = np.clip(dist_mps2, -self._limit, self._limit)
+        self.drift_mps = np.zeros(3)
 
     def step(
-        self, dt_us: int, pos_prev: np.ndarray, vel_prev: np.ndarray, u_prev: np.ndarray, vel_now: np.ndarray
+        self,
+        dt_us: int,
+        pos_prev: np.ndarray,
+        vel_prev: np.ndarray,
+        u_prev: np.ndarray,
+        pos_now: np.ndarray,
+        vel_now: np.ndarray,
     ) -> None:
         """Advance by ``dt_us``: ``u_prev`` was applied from the previous estimate (pos/vel_prev) to now."""
-        vp, vv, va, vu, vd, aa, au, gain = self._coefficients(dt_us)
-        vel_pred = vp * pos_prev + vv * vel_prev + va * self.acc_mps2 + vu * u_prev + vd * self.dist_mps2
-        self.dist_mps2 = np.clip(self.dist_mps2 + gain * (vel_now - vel_pred) / vd, -self._limit, self._limit)
-        self.acc_mps2 = aa * self.acc_mps2 + au * u_prev
+        vv, va, vu, vd, aa, au, gain, drift_gain = self._coefficients(dt_us)
+        acc, dist = self.acc_mps2, self.dist_mps2
+        vel_pred = vv * vel_prev + va * acc + vu * u_prev + vd * dist
+        self.dist_mps2 = np.clip(dist + gain * (vel_now - vel_pred) / vd, -self._limit, self._limit)
+        self.acc_mps2 = aa * acc + au * u_prev
+        if self._drift_limit > 0.0:
+            unexplained_mps = (pos_now - pos_prev) / (dt_us * 1e-6) - 0.5 * (vel_prev + vel_now)
+            self.drift_mps = np.clip(
+                self.drift_mps + drift_gain * (unexplained_mps - self.drift_mps),
+                -self._drift_limit,
+                self._drift_limit,
+            )
 
-    def _coefficients(self, dt_us: int) -> tuple[np.ndarray, ...]:
-        """Velocity and lag rows of the models discretised for ``dt_us`` (cached; the rate is fixed)."""
+    def _coefficients(self, dt_us: int) -> tuple[np.ndarray | float, ...]:
+        """Velocity and lag rows of the models discretised for ``dt_us``, and the two observer gains
+        (cached; the rate is fixed)."""
         if dt_us not in self._coeffs:
             dt_s = dt_us * 1e-6
             ms = [AxisModel.build(self._taus[j], self._drags[j], dt_s) for j in range(3)]
-            rows = [np.array([m.a[i, k] for m in ms]) for i, k in ((1, 0), (1, 1), (1, 2), (1, 3))]
+
+            def row(i: int, k: int) -> np.ndarray:
+                return np.array([m.a[i, k] for m in ms])
+
             vd = np.array([m.e[1] for m in ms])
-            aa = np.array([m.a[2, 2] for m in ms])
-            au = np.array([m.a[2, 3] for m in ms])
             gain = np.full(3, dt_s / (self._tau_s + dt_s))
+            drift_gain = dt_s / (self._drift_tau_s + dt_s) if self._drift_tau_s > 0.0 else 0.0
             if len(self._coeffs) > 8:
                 self._coeffs.clear()
-            self._coeffs[dt_us] = (*rows, vd, aa, au, gain)
+            velocity_rows = (row(1, 1), row(1, 2), row(1, 3), vd)
+            self._coeffs[dt_us] = (*velocity_rows, row(2, 2), row(2, 3), gain, drift_gain)
         return self._coeffs[dt_us]
+
+
+class MassEstimator:
+    """The true mass relative to the nominal one (``ratio`` = m̂ / m_nominal), from the vertical disturbance.
+
+    The shared thrust vector turns an acceleration into a force with the nominal mass, so a vehicle of
+    another mass realises ``g e_z + (m_nominal / m) (u − g e_z)``: a gain error on every axis, which an
+    additive disturbance only hides in steady state (horizontally the loop gain changes with the mass).
+    In steady flight the vertical disturbance estimate ``d_z`` is ``(1 − r)(g − u_z)`` with ``r`` the
+    ratio of realised to commanded specific force; each call moves the share ``dt / (τ + dt)`` of it (in
+    the logarithm of r) from ``d_z`` into ``ratio``, so ``d`` keeps the fast, additive part and
+    ``ratio`` the slow, multiplicative one (PX4 estimates the hover thrust for the same reason). The
+    controller hands the thrust vector :meth:`to_nominal` of its command.
+    """
+
+    RATIO_RANGE = (0.5, 2.0)
+
+    def __init__(self, tau_s: float) -> None:
+        self._tau_s = tau_s
+        self.ratio = 1.0
+
+    def reset(self) -> None:
+        """Back to the nominal mass."""
+        self.ratio = 1.0
+
+    def step(self, dt_s: float, observer: DisturbanceObserver, u_z_mps2: float) -> None:
+        """Take a share of the vertical disturbance into the mass (``u_z_mps2``: the applied command)."""
+        lift_mps2 = GRAVITY_MPS2 - u_z_mps2  # commanded upward specific force
+        if self._tau_s <= 0.0 or dt_s <= 0.0 or lift_mps2 < 0.5 * GRAVITY_MPS2:
+            return
+        realised = 1.0 - float(observer.dist_mps2[2]) / lift_mps2
+        if realised <= 0.0:
+            return
+        lo, hi = self.RATIO_RANGE
+        share = dt_s / (self._tau_s + dt_s)
+        new_ratio = min(max(self.ratio * realised ** (-share), lo), hi)
+        left = realised * new_ratio / self.ratio  # what the disturbance still has to explain
+        self.ratio = new_ratio
+        observer.dist_mps2[2] = (1.0 - left) * lift_mps2
+
+    def to_nominal(self, u_mps2: np.ndarray) -> np.ndarray:
+        """The acceleration to ask the nominal-mass thrust vector for, so that ``u_mps2`` is realised."""
+        out = np.array(u_mps2, dtype=float)
+        out[2] -= GRAVITY_MPS2
+        out *= self.ratio
+        out[2] += GRAVITY_MPS2
+        return out
+
+    def from_nominal(self, a_mps2: np.ndarray) -> np.ndarray:
+        """The acceleration realised by a nominal-mass command ``a_mps2`` (the inverse of ``to_nominal``)."""
+        out = np.array(a_mps2, dtype=float)
+        out[2] -= GRAVITY_MPS2
+        out /= self.ratio
+        out[2] += GRAVITY_MPS2
+        return out

@@ -4,7 +4,7 @@ Each 50 Hz step solves, for the three NED axes at once (decoupled models, one sp
 
     min  Σ_{k=1}^{N−1} (z_k − z_k^ref)ᵀ Q (z_k − z_k^ref) + (z_N − z_N^ref)ᵀ P_N (z_N − z_N^ref)
          + Σ_{k=0}^{N−1} r_Δu Δu_k²
-    s.t. z_0 = [p̂, v̂, â, u_prev],  z_{k+1} = A z_k + B Δu_k + E d̂            (dynamics, equalities)
+    s.t. z_0 = [p̂, v̂, â, u_prev],  z_{k+1} = A z_k + B Δu_k + E d̂ + F ĉ     (dynamics, equalities)
          u_min ≤ u_k ≤ u_max                      (thrust vertically, tilt horizontally: u_k = z_{k+1}[3])
          |Δu_k| ≤ g · ω_max · dt                  (horizontal: the paper's body-rate constraint; Δu_0
                                                    spans one 50 Hz call, so its bound is g · ω_max / 50 Hz)
@@ -15,7 +15,11 @@ form), the matrices are set up once, and each step only the vectors change (init
 disturbance, reference), warm-started from the last solution. The reference z^ref comes from the whole
 horizon (positions, velocities, and the acceleration the model must achieve: the reference
 acceleration plus drag compensation minus the estimated disturbance d̂), which is what gives preview
-and offset-free tracking. The first command u_0 goes through the shared thrust vector (eq 17–18).
+and offset-free tracking. ĉ (F = [dt, 0, 0, 0]) is the estimate's drift: the rate at which the
+estimated position moves beyond what the estimated velocity explains (a biased velocity estimate that
+the GPS keeps correcting); the velocity reference is shifted by −ĉ so that the estimated position, not
+the estimated velocity, follows the reference. The first command u_0 goes through the shared thrust
+vector (eq 17–18).
 
 A step falls back to the owned :class:`PidPositionController` (bumplessly) when the QP is not solved
 to tolerance, takes longer than ``LMPC_BUDGET_MS`` of wall time (the only wall-clock use: measuring the
@@ -33,7 +37,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from autopilot.control.mpc_model import AUG_STATES, AxisModel, DisturbanceObserver
+from autopilot.control.mpc_model import AUG_STATES, AxisModel, DisturbanceObserver, MassEstimator
 from autopilot.control.pid_position import (
     POSITION_RATE_HZ,
     PidPositionConfig,
@@ -60,7 +64,7 @@ class MpcConfig:
     horizon: int = param("LMPC_HORIZON", 20, 5, 80, "", "Prediction horizon (steps)", is_int=True)
     dt_s: float = param("LMPC_DT_S", 0.05, 0.02, 0.2, "s", "Prediction step (the reference horizon spacing)")
     q_pos_xy: float = param(
-        "LMPC_Q_POS_XY", 40.0, 0.0, 1000.0, "1/m^2", "Weight on horizontal position error"
+        "LMPC_Q_POS_XY", 40.0, 0.0, 5000.0, "1/m^2", "Weight on horizontal position error"
     )
     q_pos_z: float = param("LMPC_Q_POS_Z", 40.0, 0.0, 1000.0, "1/m^2", "Weight on vertical position error")
     q_vel_xy: float = param(
@@ -78,11 +82,20 @@ class MpcConfig:
     dist_max_mps2: float = param(
         "LMPC_DIST_MAX", 5.0, 0.0, 9.0, "m/s^2", "Bound on the estimated disturbance"
     )
+    tau_drift_s: float = param(
+        "LMPC_TAU_DRIFT", 0.5, 0.0, 20.0, "s", "Estimate drift observer time constant (0 = off)"
+    )
+    drift_max_mps: float = param(
+        "LMPC_DRIFT_MAX", 0.2, 0.0, 2.0, "m/s", "Bound on the estimate's position drift beyond its velocity"
+    )
+    tau_mass_s: float = param(
+        "LMPC_TAU_MASS", 3.0, 0.0, 60.0, "s", "Mass estimate time constant (0 = nominal mass)"
+    )
     rate_max_dps: float = param(
         "LMPC_RATE_MAX", 220.0, 10.0, 1000.0, "deg/s", "Body rate bounding the horizontal command change"
     )
     budget_ms: float = param("LMPC_BUDGET_MS", 10.0, 0.1, 40.0, "ms", "Solver wall-time budget per step")
-    max_iter: int = param("LMPC_MAX_ITER", 200, 10, 4000, "", "OSQP iteration limit", is_int=True)
+    max_iter: int = param("LMPC_MAX_ITER", 400, 10, 4000, "", "OSQP iteration limit", is_int=True)
     eps: float = param("LMPC_EPS", 1e-3, 1e-6, 1e-1, "", "OSQP absolute and relative tolerance")
 
 
@@ -133,8 +146,10 @@ class MpcPositionController:
         self.du_max_mps2 = GRAVITY_MPS2 * math.radians(cfg.rate_max_dps) * cfg.dt_s
         self.du_first_max_mps2 = GRAVITY_MPS2 * math.radians(cfg.rate_max_dps) / POSITION_RATE_HZ
         self.observer = DisturbanceObserver(
-            taus, tuple(float(k) for k in self._drag_per_s), cfg.tau_dist_s, cfg.dist_max_mps2
+            taus, tuple(float(k) for k in self._drag_per_s), cfg.tau_dist_s, cfg.dist_max_mps2,
+            cfg.tau_drift_s, cfg.drift_max_mps,
         )
+        self.mass = MassEstimator(cfg.tau_mass_s)
         self._setup_qp(r_du)
 
         self.solve_failures = 0
@@ -207,6 +222,8 @@ class MpcPositionController:
         # Equality right-hand sides per axis: z_0, then E d̂ for each step.
         self._eq_rhs = np.zeros((3, n + 1, nz))
         self._e = np.stack([m.e for m in self.models])  # (3, 4)
+        self._f = np.zeros((3, nz))  # effect of the estimate's drift c per step: p += c · dt
+        self._f[:, 0] = self.dt_s
 
     # ----------------------------------------------------------------------------------- interface
     def reset(self, state: EstimatedState, last: AttitudeThrustSetpoint | None) -> None:
@@ -219,6 +236,7 @@ class MpcPositionController:
         if last is not None and np.isfinite(accel).all() and np.isfinite(vel).all():
             dist = accel - acc_last + self._drag_per_s * vel
         self.observer.reset(acc_last, dist)
+        self.mass.reset()
         self._u_applied = acc_last
         self._last_out = last
         self._prev: tuple[int, np.ndarray, np.ndarray] | None = None
@@ -241,7 +259,8 @@ class MpcPositionController:
                 yaw = float(ref.yaw_rad[0]) if len(ref.yaw_rad) else math.nan
                 if not math.isfinite(yaw):
                     yaw = heading_of(state)
-                out = self.thrust_vector.setpoint(state.time_us, u0[0], u0[1], u0[2], yaw)
+                a = self.mass.to_nominal(u0)
+                out = self.thrust_vector.setpoint(state.time_us, a[0], a[1], a[2], yaw)
                 self._pid_active = False
         if out is None:
             self.fallbacks += 1
@@ -253,7 +272,8 @@ class MpcPositionController:
 
     # ----------------------------------------------------------------------------------- internals
     def _applied(self, out: AttitudeThrustSetpoint) -> AttitudeThrustSetpoint:
-        self._u_applied = np.asarray(out.acc_cmd_ned_mps2, dtype=float).copy()
+        """Keep what the setpoint realises (with the estimated mass) as the applied command."""
+        self._u_applied = self.mass.from_nominal(out.acc_cmd_ned_mps2)
         self._last_out = out
         return out
 
@@ -265,7 +285,8 @@ class MpcPositionController:
             return
         dt_us = state.time_us - prev[0]
         if 0 < dt_us <= _OBSERVER_GAP_MAX_US:
-            self.observer.step(dt_us, prev[1], prev[2], self._u_applied, vel)
+            self.observer.step(dt_us, prev[1], prev[2], self._u_applied, pos, vel)
+            self.mass.step(dt_us * 1e-6, self.observer, float(self._u_applied[2]))
 
     def _reference_rows(self, ref: ReferenceHorizon) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """Reference pos/vel/acc at the MPC's N+1 prediction times, or None if unusable."""
@@ -289,7 +310,9 @@ class MpcPositionController:
     ) -> np.ndarray | None:
         n, nz = self.n, AUG_STATES
         ref_pos, ref_vel, ref_acc = rows
-        dist = self.observer.dist_mps2
+        dist, drift = self.observer.dist_mps2, self.observer.drift_mps
+        # The estimated velocity that moves the estimated position along the reference: ṗ̂ = v̂ + c.
+        ref_vel = ref_vel - drift
         # Acceleration the model's lag state must reach to follow the reference (N+1, 3).
         a_need = ref_acc + self._drag_per_s * ref_vel - dist
         # Positions relative to the current estimate: the model is translation invariant, and small
@@ -311,7 +334,7 @@ class MpcPositionController:
         self._eq_rhs[:, 0, 1] = vel
         self._eq_rhs[:, 0, 2] = self.observer.acc_mps2
         self._eq_rhs[:, 0, 3] = u_prev
-        self._eq_rhs[:, 1:, :] = (self._e * dist[:, None])[:, None, :]
+        self._eq_rhs[:, 1:, :] = (self._e * dist[:, None] + self._f * drift[:, None])[:, None, :]
         eq = self._eq_rhs.reshape(-1)
         self._l[: self._n_eq] = eq
         self._u[: self._n_eq] = eq

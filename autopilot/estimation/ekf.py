@@ -254,7 +254,7 @@ class NavigationEkf:
             quat_wxyz=nom.quat_wxyz.copy(),
             rates_frd_rps=nom.rates_frd_rps.copy(),
             accel_ned_mps2=nom.accel_ned_mps2.copy(),
-            valid=self._aligned and self.health.healthy,
+            valid=self._aligned and self._validity()[4],
         )
 
     @property
@@ -263,33 +263,17 @@ class NavigationEkf:
         cfg = self.config
         now = self._now_us
         tout, fail = cfg.sensor_timeout_s, cfg.fail_time_s
-        gps_pos = self._gps_pos.snapshot(now, tout, fail)
-        gps_vel = self._gps_vel.snapshot(now, tout, fail)
-        baro = self._baro.snapshot(now, tout, fail)
-        mag = self._mag.snapshot(now, tout, fail)
-        imu_timed_out = self._last_imu_us is None or now - self._last_imu_us > cfg.imu_timeout_s * USEC_PER_S
-        nom = self._nominal
-        finite = _finite(nom.pos_ned_m, nom.vel_ned_mps, nom.quat_wxyz, self._kf.P)
-        attitude_valid = self._aligned and not imu_timed_out and finite
-        position_valid = attitude_valid and self._gps_pos.since_fused_s(now) <= cfg.no_aid_timeout_s
-        velocity_valid = attitude_valid and self._gps_vel.since_fused_s(now) <= cfg.no_aid_timeout_s
-        channels = (gps_pos, gps_vel, baro, mag)
-        healthy = (
-            attitude_valid
-            and position_valid
-            and velocity_valid
-            and not any(c.timed_out or c.failing for c in channels)
-        )
+        imu_timed_out, attitude_valid, position_valid, velocity_valid, healthy = self._validity()
         return EkfHealth(
             aligned=self._aligned,
             attitude_valid=attitude_valid,
             position_valid=position_valid,
             velocity_valid=velocity_valid,
             imu_timed_out=imu_timed_out,
-            gps_pos=gps_pos,
-            gps_vel=gps_vel,
-            baro=baro,
-            mag=mag,
+            gps_pos=self._gps_pos.snapshot(now, tout, fail),
+            gps_vel=self._gps_vel.snapshot(now, tout, fail),
+            baro=self._baro.snapshot(now, tout, fail),
+            mag=self._mag.snapshot(now, tout, fail),
             imu_samples=self._imu_samples,
             imu_rejected=self._imu_rejected,
             imu_gaps=self._imu_gaps,
@@ -297,6 +281,29 @@ class NavigationEkf:
             vel_resets=self._vel_resets,
             healthy=healthy,
         )
+
+    def _validity(self) -> tuple[bool, bool, bool, bool, bool]:
+        """(imu_timed_out, attitude_valid, position_valid, velocity_valid, healthy) now, as in
+        :attr:`health` but without building its snapshots (this runs every frame)."""
+        cfg = self.config
+        now = self._now_us
+        imu_timed_out = self._last_imu_us is None or now - self._last_imu_us > cfg.imu_timeout_s * USEC_PER_S
+        nom = self._nominal
+        finite = _finite(nom.pos_ned_m, nom.vel_ned_mps, nom.quat_wxyz, self._kf.P)
+        attitude_valid = self._aligned and not imu_timed_out and finite
+        position_valid = attitude_valid and self._gps_pos.since_fused_s(now) <= cfg.no_aid_timeout_s
+        velocity_valid = attitude_valid and self._gps_vel.since_fused_s(now) <= cfg.no_aid_timeout_s
+        tout, fail = cfg.sensor_timeout_s, cfg.fail_time_s
+        healthy = (
+            attitude_valid
+            and position_valid
+            and velocity_valid
+            and not any(
+                c.timed_out(now, tout) or c.failing(now, fail)
+                for c in (self._gps_pos, self._gps_vel, self._baro, self._mag)
+            )
+        )
+        return imu_timed_out, attitude_valid, position_valid, velocity_valid, healthy
 
     @property
     def aligned(self) -> bool:

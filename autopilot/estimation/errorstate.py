@@ -57,14 +57,16 @@ class NominalState:
         The specific force is rotated with the mid-interval attitude (R·(ã + ½·dt·ω̃ × ã)), position
         takes the constant-acceleration step, attitude the exact rotation of ω̃·dt.
         """
-        bg = self.gyro_bias_rps
-        ba = self.accel_bias_mps2
-        wx, wy, wz = (float(gyro_frd_rps[i] - bg[i]) for i in range(3))
-        ax, ay, az = (float(accel_frd_mps2[i] - ba[i]) for i in range(3))
+        gx, gy, gz = np.asarray(gyro_frd_rps, dtype=float).tolist()
+        fx, fy, fz = np.asarray(accel_frd_mps2, dtype=float).tolist()
+        bgx, bgy, bgz = self.gyro_bias_rps.tolist()
+        bax, bay, baz = self.accel_bias_mps2.tolist()
+        wx, wy, wz = gx - bgx, gy - bgy, gz - bgz
+        ax, ay, az = fx - bax, fy - bay, fz - baz
         h = 0.5 * dt_s
         ax, ay, az = ax + h * (wy * az - wz * ay), ay + h * (wz * ax - wx * az), az + h * (wx * ay - wy * ax)
 
-        qw, qx, qy, qz = (float(c) for c in self.quat_wxyz)
+        qw, qx, qy, qz = self.quat_wxyz.tolist()
         r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)
         r10, r11, r12 = 2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)
         r20, r21, r22 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
@@ -77,16 +79,20 @@ class NominalState:
         fd = r20 * ax + r21 * ay + r22 * az
         f = self.specific_force_ned_mps2
         f[0], f[1], f[2] = fn, fe, fd
+        an, ae, ad = fn, fe, fd + GRAVITY_MPS2
         acc = self.accel_ned_mps2
-        acc[0], acc[1], acc[2] = fn, fe, fd + GRAVITY_MPS2
+        acc[0], acc[1], acc[2] = an, ae, ad
         rates = self.rates_frd_rps
         rates[0], rates[1], rates[2] = wx, wy, wz
 
         p, v = self.pos_ned_m, self.vel_ned_mps
+        pn, pe, pd = p.tolist()
+        vn, ve, vd = v.tolist()
         hdt2 = h * dt_s
-        for i in range(3):
-            p[i] += v[i] * dt_s + acc[i] * hdt2
-            v[i] += acc[i] * dt_s
+        p[0] = pn + (vn * dt_s + an * hdt2)
+        p[1] = pe + (ve * dt_s + ae * hdt2)
+        p[2] = pd + (vd * dt_s + ad * hdt2)
+        v[0], v[1], v[2] = vn + an * dt_s, ve + ae * dt_s, vd + ad * dt_s
 
         rate = math.sqrt(wx * wx + wy * wy + wz * wz)
         half_angle = 0.5 * rate * dt_s

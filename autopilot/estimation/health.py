@@ -67,14 +67,23 @@ class SensorChannel:
         """Seconds since the last fusion (infinite before the first)."""
         return float("inf") if self.last_fused_us is None else (now_us - self.last_fused_us) / USEC_PER_S
 
-    def snapshot(self, now_us: int, timeout_s: float, fail_time_s: float) -> ChannelHealth:
-        """The channel's status at ``now_us``."""
-        timed_out = self.last_rx_us is None or now_us - self.last_rx_us > timeout_s * USEC_PER_S
-        failing = (
+    def timed_out(self, now_us: int, timeout_s: float) -> bool:
+        """True if no usable sample arrived for longer than ``timeout_s`` before ``now_us``."""
+        return self.last_rx_us is None or now_us - self.last_rx_us > timeout_s * USEC_PER_S
+
+    def failing(self, now_us: int, fail_time_s: float) -> bool:
+        """True if every gated sample was rejected for at least ``fail_time_s`` before ``now_us``."""
+        return (
             self._rejecting_since_us is not None
             and now_us - self._rejecting_since_us >= fail_time_s * USEC_PER_S
         )
-        return ChannelHealth(timed_out, failing, self.received, self.fused, self.rejected, self.test_ratio)
+
+    def snapshot(self, now_us: int, timeout_s: float, fail_time_s: float) -> ChannelHealth:
+        """The channel's status at ``now_us``."""
+        return ChannelHealth(
+            self.timed_out(now_us, timeout_s), self.failing(now_us, fail_time_s), self.received, self.fused,
+            self.rejected, self.test_ratio,
+        )
 
 
 @dataclass(frozen=True)

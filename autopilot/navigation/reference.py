@@ -218,15 +218,14 @@ class ReferenceQueue:
 
     def sample_horizon(self, time_us: int, dt_s: float, n: int) -> ReferenceHorizon:
         """The reference at ``time_us`` + k·``dt_s`` for k = 0…n (rows beyond a corner follow the queue)."""
-        pos = np.empty((n + 1, 3))
-        vel = np.empty((n + 1, 3))
-        acc = np.empty((n + 1, 3))
         segs = self.segments
         t0_s = time_us * 1e-6
         i = self._index(t0_s)
+        rows = []  # (pos, vel, acc) per k, as plain tuples: one array each at the end
         for k in range(n + 1):
             t_s = t0_s + k * dt_s
             while i + 1 < len(segs) and segs[i + 1].start_s <= t_s:
                 i += 1
-            pos[k], vel[k], acc[k] = segs[i].sample(t_s)
+            rows.append(segs[i].sample(t_s))
+        pos, vel, acc = (np.array(column, dtype=float) for column in zip(*rows, strict=True))
         return ReferenceHorizon(time_us, dt_s, pos, vel, acc, np.full(n + 1, self.yaw_rad))

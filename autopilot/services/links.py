@@ -13,10 +13,11 @@ propagated: bad input must not stop the receive loop.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 from collections import defaultdict
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 
 from flightkit.addresses import LinkAddress
 from flightkit.transport import LinkStats, MavlinkUdp, mavlink
@@ -78,6 +79,14 @@ class LinkSet:
     def reply(self, link: MavlinkUdp, msg: mavlink.MAVLink_message) -> None:
         """Send ``msg`` on ``link`` only (the link a request came from)."""
         link.send(msg)
+
+    @contextlib.contextmanager
+    def batch(self) -> Iterator[None]:
+        """Send what the block sends together: as few datagrams per link as fit (``MavlinkUdp.batch``)."""
+        with contextlib.ExitStack() as stack:
+            for link in self.links:
+                stack.enter_context(link.batch())
+            yield
 
     # -- receiving -------------------------------------------------------------------------------------
 

@@ -2,7 +2,7 @@
 
 A :class:`StreamScheduler` holds, per MAVLink message id, a builder (returns the message, or None when
 there is nothing to say yet) and a rate on simulated time. ``tick(now_us)`` broadcasts every message
-that is due. It answers, through a :class:`CommandServer`:
+that is due, together (one datagram per link). It answers, through a :class:`CommandServer`:
 
 - MAV_CMD_SET_MESSAGE_INTERVAL (511): param1 message id, param2 interval µs (-1 off, 0 default rate);
   a rate above ``max_rate_hz`` is capped. The rate applies to every link.
@@ -45,6 +45,7 @@ class StreamScheduler:
         self._links = links
         self._streams: dict[int, _Stream] = {}
         self._now_us = 0
+        self._next_due_us = float("inf")  # the earliest next_us of all streams
 
     def add(self, msg_id: int, builder: MessageBuilder, default_rate_hz: float = 0.0) -> None:
         """Stream ``msg_id`` at ``default_rate_hz`` (0: only on request) from ``builder``."""
@@ -53,6 +54,7 @@ class StreamScheduler:
         if msg_id not in mavlink.mavlink_map:
             raise ValueError(f"unknown MAVLink message id {msg_id}")
         self._streams[msg_id] = _Stream(builder, default_rate_hz, RateSchedule(default_rate_hz, self._now_us))
+        self._next_due_us = min(self._next_due_us, self._streams[msg_id].schedule.next_us)
 
     def rate_hz(self, msg_id: int) -> float:
         """Current rate of ``msg_id`` (Hz, simulated time); 0 if off or unknown."""
@@ -60,13 +62,17 @@ class StreamScheduler:
         return stream.schedule.rate_hz if stream is not None else 0.0
 
     def tick(self, now_us: int) -> None:
-        """Broadcast every stream due at simulated time ``now_us``."""
+        """Broadcast every stream due at simulated time ``now_us``, in one datagram per link."""
         self._now_us = now_us
-        for stream in self._streams.values():
-            if stream.schedule.due(now_us):
-                msg = stream.builder()
-                if msg is not None:
-                    self._links.send(msg)
+        if now_us < self._next_due_us:
+            return
+        with self._links.batch():
+            for stream in self._streams.values():
+                if stream.schedule.due(now_us):
+                    msg = stream.builder()
+                    if msg is not None:
+                        self._links.send(msg)
+        self._next_due_us = min(stream.schedule.next_us for stream in self._streams.values())
 
     def set_interval(self, msg_id: int, interval_us: float) -> bool:
         """Set the interval of ``msg_id`` (µs; -1 off, 0 default); False if unknown or invalid."""
@@ -80,6 +86,7 @@ class StreamScheduler:
         else:
             rate_hz = min(USEC_PER_S / interval_us, self.max_rate_hz)
         stream.schedule.set_rate(rate_hz, self._now_us)
+        self._next_due_us = min(self._next_due_us, stream.schedule.next_us)
         return True
 
     def send_now(self, msg_id: int, link: MavlinkUdp | None = None) -> CommandResult:

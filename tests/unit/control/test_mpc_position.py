@@ -75,6 +75,63 @@ def test_disturbance_and_model_errors_leave_no_steady_offset() -> None:
     assert mpc.fallbacks == 0
 
 
+@dataclasses.dataclass
+class BiasedVelocityQuad(PointMassQuad):
+    """A point mass seen through an estimator whose velocity reads ``bias`` low but whose position is right
+    (a navigation filter whose velocity is biased while the GPS keeps pulling its position along)."""
+
+    bias_mps: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+
+    def state(self, time_us: int) -> EstimatedState:
+        state = super().state(time_us)
+        state.vel_ned_mps = state.vel_ned_mps - self.bias_mps
+        return state
+
+
+@pytest.mark.parametrize(("tau_drift_s", "offset_m"), [(0.5, (0.0, 0.005)), (0.0, (0.02, 1.0))])
+def test_a_biased_velocity_estimate_leaves_no_offset_with_the_drift_observer(tau_drift_s, offset_m) -> None:
+    """GIVEN hover with a velocity estimate 0.1 m/s low on both horizontal axes WHEN the MPC holds the
+    position THEN with the drift observer the position settles on the reference and the drift estimate
+    equals the bias; without it an offset of about bias / position gain remains."""
+    bias = np.array([0.1, -0.1, 0.0])
+    mpc = MpcPositionController(MpcConfig(tau_drift_s=tau_drift_s))
+    trace = fly_position(mpc, BiasedVelocityQuad(pos=HOVER.copy(), bias_mps=bias), hold(HOVER), 10.0)
+    error = np.abs(trace.array("pos")[-1] - HOVER)[:2].max()
+    assert offset_m[0] <= error < offset_m[1]
+    if tau_drift_s:
+        np.testing.assert_allclose(mpc.observer.drift_mps, bias, atol=0.005)
+
+
+def test_drift_stays_zero_on_a_consistent_estimate_through_a_manoeuvre() -> None:
+    """Model errors during the accelerating part of a leg (the point mass is not the MPC's model) do not
+    leak into the drift estimate: it measures the estimate, not the model."""
+    mpc = MpcPositionController()
+    plant = PointMassQuad(pos=HOVER.copy(), drag_per_s=0.5, tau_att_s=0.2)
+    drifts = []
+    for i in range(round(6.0 * 50)):
+        t_us = i * 20_000
+        sp = mpc.update(plant.state(t_us), horizon(LEG, t_us))
+        drifts.append(mpc.observer.drift_mps.copy())
+        for _ in range(5):
+            plant.step(sp, 0.004)
+    assert np.abs(np.array(drifts)).max() < 0.02
+
+
+@pytest.mark.parametrize("mass_kg", [0.64, 0.96])
+def test_mass_error_is_learnt_as_a_mass_not_left_as_a_disturbance(mass_kg) -> None:
+    """GIVEN a vehicle 20 % lighter or heavier than the nominal 0.8 kg WHEN it hovers for 12 s THEN the
+    mass estimate has taken the vertical disturbance over (so the horizontal gain is right again),
+    and it still holds its position."""
+    mpc = MpcPositionController()
+    trace = fly_position(mpc, PointMassQuad(pos=HOVER.copy(), mass_kg=mass_kg), hold(HOVER), 12.0)
+    assert mpc.mass.ratio == pytest.approx(mass_kg / 0.8, rel=0.02)
+    assert abs(mpc.observer.dist_mps2[2]) < 0.05 * abs(GRAVITY_MPS2 * (1 - 0.8 / mass_kg))
+    assert np.abs(trace.array("pos")[-1] - HOVER).max() < 0.005
+    nominal = MpcPositionController(MpcConfig(tau_mass_s=0.0))
+    fly_position(nominal, PointMassQuad(pos=HOVER.copy(), mass_kg=mass_kg), hold(HOVER), 12.0)
+    assert nominal.mass.ratio == 1.0
+
+
 def test_solution_respects_acceleration_and_rate_constraints() -> None:
     """GIVEN a far target (every constraint active) THEN the plan stays inside the acceleration box and
     the Δu bounds (the body-rate constraint), and the first move is within one call's rate bound."""
@@ -98,9 +155,11 @@ def test_solution_respects_acceleration_and_rate_constraints() -> None:
 
 
 def test_rate_constraint_bounds_the_command_change_between_calls() -> None:
-    mpc = MpcPositionController(MpcConfig(rate_max_dps=60.0))
+    # the largest time budget: a solve the shared machine delays must not make the PID fly a step
+    mpc = MpcPositionController(MpcConfig(rate_max_dps=60.0, budget_ms=40.0))
     plant = PointMassQuad(pos=HOVER.copy())
     trace = fly_position(mpc, plant, hold(HOVER + [20.0, 0.0, 0.0]), 2.0)
+    assert mpc.fallbacks == 0
     acc_x = np.array([sp.acc_cmd_ned_mps2[0] for sp in trace.setpoints])
     bound = GRAVITY_MPS2 * math.radians(60.0) / 50.0
     # the applied command is the thrust vector's produced acceleration, within a few % of the plan's

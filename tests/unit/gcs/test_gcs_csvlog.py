@@ -73,3 +73,25 @@ def test_messages_from_another_system_are_ignored(tmp_path: Path) -> None:
     msgs += [received(mavlink.MAVLink_local_position_ned_message(ms, 0, 0, 0, 0, 0, 0)) for ms in (0, 200)]
     write(tmp_path / "t.csv", msgs)
     assert set(read_flight_csv(tmp_path / "t.csv")["armed"]) == {0.0}
+
+
+def test_each_row_carries_the_sample_time_of_the_values_it_holds(tmp_path: Path) -> None:
+    # GIVEN an estimate at 120 ms, an attitude at 130 ms and a reference at 140 ms, then a later message
+    msgs = [received(heartbeat(False))]
+    msgs.append(received(mavlink.MAVLink_local_position_ned_message(120, 1.0, 0, 0, 0, 0, 0)))
+    msgs.append(received(mavlink.MAVLink_attitude_message(130, 0.1, 0, 0, 0, 0, 0)))
+    msgs.append(received(mavlink.MAVLink_position_target_local_ned_message(140, 1, 0, 2.0, 0, 0, *[0] * 8)))
+    msgs.append(received(mavlink.MAVLink_local_position_ned_message(300, 3.0, 0, 0, 0, 0, 0)))
+    # WHEN they are logged
+    write(tmp_path / "t.csv", msgs)
+    log = read_flight_csv(tmp_path / "t.csv")
+    # THEN the 150 ms row holds the values with their own times, not the row's
+    row = int(np.argmin(np.abs(log.time_s - 0.15)))
+    assert log.time_s[row] == pytest.approx(0.15)
+    assert log["est_pos_time_s"][row] == pytest.approx(0.12)
+    assert log["est_att_time_s"][row] == pytest.approx(0.13)
+    assert log["ref_time_s"][row] == pytest.approx(0.14)
+    assert np.isnan(log["truth_time_s"][row])
+    # and each message counts once, at its own time
+    rows, times = log.sample_rows("est_pos_time_s")
+    assert times == pytest.approx([0.12]) and list(log["est_n_m"][rows]) == [1.0]

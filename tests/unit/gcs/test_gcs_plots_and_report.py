@@ -49,8 +49,10 @@ def test_report_compares_mpc_with_pid_and_with_the_papers_claims(
     # THEN it has the tables, the verdicts and the overlaid figures
     text = (tmp_path / "report" / "report.md").read_text()
     assert "| metric | MPC | PID |" in text
-    assert "| altitude reached within 4 s (rise time to 95 %) | 2.20 s ✓ | 1.75 s ✓ | holds |" in text
-    assert "stable by 5 s (settling into ±2 %) | 2.50 s ✓ | 4.50 s ✓ | holds |" in text
+    # (crossings interpolated between the 25 Hz truth samples: the synthetic steps give 2.169 / 1.746 s
+    # rise and 2.486 / 4.498 s settling in closed form)
+    assert "| altitude reached within 4 s (rise time to 95 %) | 2.17 s ✓ | 1.75 s ✓ | holds |" in text
+    assert "stable by 5 s (settling into ±2 %) | 2.49 s ✓ | 4.50 s ✓ | holds |" in text
     cross_track = next(line for line in text.splitlines() if "lower steady-state cross-track" in line)
     assert cross_track.endswith("| holds (20% of PID) |")
     for name in FIGURES:
