@@ -12,6 +12,7 @@ mass-20    ``--mass-scale 0.8``
 inertia+20 ``--inertia-scale 1.2``
 inertia-20 ``--inertia-scale 0.8``
 wind3      ``--wind 3,0,0`` (3 m/s from the south, with the plant's default gusts)
+no-noise   ``--no-noise`` (perfect sensors, no gusts: only with ``--conditions``, a diagnostic)
 ========== ===========================
 
 Prints one table per condition (mean ± std over the seeds, MPC/PID ratio of the means), the
@@ -59,7 +60,9 @@ CONDITIONS: dict[str, list[str]] = {
     "inertia+20": ["--inertia-scale", "1.2"],
     "inertia-20": ["--inertia-scale", "0.8"],
     "wind3": ["--wind", "3,0,0"],
+    "no-noise": ["--no-noise"],
 }
+DEFAULT_CONDITIONS = ("nominal", "mass+20", "mass-20", "inertia+20", "inertia-20", "wind3")
 CONTROLLERS = ("mpc", "pid")
 
 METRICS: tuple[tuple[str, str], ...] = (
@@ -346,7 +349,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seeds", type=int, default=5, help="number of seeds (0 … N-1), default 5")
     p.add_argument("--first-seed", type=int, default=0, help="first seed")
     p.add_argument(
-        "--conditions", default=",".join(CONDITIONS), help="comma-separated, of: " + ", ".join(CONDITIONS)
+        "--conditions",
+        default=",".join(DEFAULT_CONDITIONS),
+        help="comma-separated, of: " + ", ".join(CONDITIONS) + f" (default {','.join(DEFAULT_CONDITIONS)})",
     )
     p.add_argument("--controllers", default=",".join(CONTROLLERS), help="comma-separated: mpc, pid")
     p.add_argument("--timeout", type=float, default=180.0, help="wall-clock limit of one flight (s)")

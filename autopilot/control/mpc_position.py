@@ -19,7 +19,8 @@ and offset-free tracking. ĉ (F = [dt, 0, 0, 0]) is the estimate's drift: the ra
 estimated position moves beyond what the estimated velocity explains (a biased velocity estimate that
 the GPS keeps correcting); the velocity reference is shifted by −ĉ so that the estimated position, not
 the estimated velocity, follows the reference. The first command u_0 goes through the shared thrust
-vector (eq 17–18).
+vector (eq 17–18), scaled by the estimated mass (:class:`MassEstimator`: the thrust vector assumes the
+nominal one).
 
 A step falls back to the owned :class:`PidPositionController` (bumplessly) when the QP is not solved
 to tolerance, takes longer than ``LMPC_BUDGET_MS`` of wall time (the only wall-clock use: measuring the

@@ -135,7 +135,8 @@ def test_mass_error_is_learnt_as_a_mass_not_left_as_a_disturbance(mass_kg) -> No
 def test_solution_respects_acceleration_and_rate_constraints() -> None:
     """GIVEN a far target (every constraint active) THEN the plan stays inside the acceleration box and
     the Δu bounds (the body-rate constraint), and the first move is within one call's rate bound."""
-    mpc = MpcPositionController()
+    # the largest time budget: a cold-started solve the shared machine delays must not fall back
+    mpc = MpcPositionController(MpcConfig(budget_ms=40.0))
     plant = PointMassQuad(pos=HOVER.copy())
     target = HOVER + [100.0, -100.0, -50.0]
     for i in range(40):
