@@ -1,9 +1,10 @@
 """Full-stack speed: simulated seconds per wall second of the three real processes, lockstep, unthrottled.
 
-Three measurements, each with the real ``sitl``, ``autopilot`` (and ``gcs``) on loopback UDP, started
+Four measurements, each with the real ``sitl``, ``autopilot`` (and ``gcs``) on loopback UDP, started
 through :class:`launcher.stack.Stack` as ``flystack`` starts them:
 
-1. **Flight** per controller: ``gcs fly-square`` flies the square. The flight's real-time factor is
+1. **Flight** per controller (``--repeat`` times; the median is judged against the target):
+   ``gcs fly-square`` flies the square. The flight's real-time factor is
    ``sim_duration_s / wall_duration_s`` of its ``summary.json`` (the ground station's own figure);
    the whole run's adds the pre-flight (process start, imports, alignment) and the post-flight
    (plots): the plant's final simulated time over the wall time from start to stop.
@@ -20,9 +21,10 @@ through :class:`launcher.stack.Stack` as ``flystack`` starts them:
    samples summed into the parts of the 250 Hz path (plant physics, MAVLink codec, EKF, MPC, ...).
 
 Each measurement also reads every process's CPU time (user + system, from ``/proc``) per simulated
-second. Prints tables and writes ``bench/out/stack.json``.
+second, and how many CPUs other users kept busy meanwhile (the machine is shared: a figure taken
+under load says so). Prints tables and writes ``bench/out/stack.json``.
 
-    python -m bench.bench_stack [--controllers mpc,pid] [--rates 250/1000,200/1000,250/500]
+    python -m bench.bench_stack [--controllers mpc,pid] [--repeat 1] [--rates 250/1000,200/1000,250/500]
                                 [--window-s 4] [--handover-frames 2000] [--profile-s 4] [--seed 0]
 """
 
@@ -38,6 +40,7 @@ import os
 import platform
 import re
 import shutil
+import statistics
 import sys
 import tempfile
 import time
@@ -126,6 +129,23 @@ def _cpu_per_sim_s(
     return out
 
 
+def _machine_busy_s() -> float:
+    """CPU seconds the whole machine has spent busy (not idle, not waiting for I/O) since boot."""
+    fields = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    return (sum(fields[:8]) - fields[3] - fields[4]) / _CLOCK_TICKS_PER_S
+
+
+def _own_cpu_s() -> float:
+    times = os.times()
+    return times.user + times.system
+
+
+def _other_load(busy0: float, own0: float, stack_cpu_s: float, wall_s: float) -> float:
+    """CPUs kept busy on average by work other than this benchmark and its stack (other users)."""
+    other_s = _machine_busy_s() - busy0 - (_own_cpu_s() - own0) - stack_cpu_s
+    return round(max(other_s, 0.0) / wall_s, 2)
+
+
 def _final_sim_s(sitl_log: Path) -> float | None:
     match = _SIM_TIME.search(sitl_log.read_text(errors="replace")) if sitl_log.exists() else None
     return float(match.group(1)) if match else None
@@ -138,7 +158,7 @@ def _rate_args(imu_hz: float, physics_hz: float) -> list[str]:
 # -------------------------------------------------------------------------------------- 1. flights
 async def fly(controller: str, seed: int, run_dir: Path, profile_s: float = 0.0) -> dict[str, Any]:
     """Fly the square once; real-time factors, CPU per simulated second and the tracking metrics."""
-    started_s = time.monotonic()
+    started_s, busy0, own0 = time.monotonic(), _machine_busy_s(), _own_cpu_s()
     async with Stack(run_dir, controller=controller, seed=seed) as stack:
         cpu = CpuWatch(stack)
         watcher = asyncio.create_task(cpu.run())
@@ -152,6 +172,8 @@ async def fly(controller: str, seed: int, run_dir: Path, profile_s: float = 0.0)
             watcher.cancel()
             profile = await profiler if profiler is not None else None
     whole_wall_s = time.monotonic() - started_s
+    stack_cpu_s = sum(user + system for user, system in cpu.latest.values())
+    other_load = _other_load(busy0, own0, stack_cpu_s, whole_wall_s)
     summary = json.loads((run_dir / "summary.json").read_text())
     sim_total_s = _final_sim_s(run_dir / "sitl.log")
     metrics = summary.get("metrics") or {}
@@ -165,6 +187,7 @@ async def fly(controller: str, seed: int, run_dir: Path, profile_s: float = 0.0)
         "whole_run_wall_s": round(whole_wall_s, 2),
         "whole_run_rtf": round(sim_total_s / whole_wall_s, 2) if sim_total_s else None,
         "cpu_per_sim_s": _cpu_per_sim_s({}, cpu.latest, sim_total_s) if sim_total_s else None,
+        "other_load_cpus": other_load,
         "metrics": {
             k: metrics.get(k)
             for k in ("cross_track_straight_rmse_m", "est_cross_track_straight_rmse_m", "ekf_pos_rmse_m")
@@ -233,14 +256,17 @@ class Listener:
 async def _window(listener: Listener, cpu: CpuWatch, window_s: float) -> dict[str, Any]:
     """Real-time factor and CPU per simulated second over ``window_s`` wall seconds."""
     cpu0, sim0, wall0 = cpu.poll(), listener.sim_s, time.monotonic()
+    busy0, own0 = _machine_busy_s(), _own_cpu_s()
     await asyncio.sleep(window_s)
     cpu1, sim1, wall1 = cpu.poll(), listener.sim_s, time.monotonic()
     sim_s = sim1 - sim0
+    stack_cpu_s = sum(u1 + s1 - sum(cpu0.get(name, (0.0, 0.0))) for name, (u1, s1) in cpu1.items())
     return {
         "sim_s": round(sim_s, 3),
         "wall_s": round(wall1 - wall0, 3),
         "rtf": round(sim_s / (wall1 - wall0), 2),
         "cpu_per_sim_s": _cpu_per_sim_s(cpu0, cpu1, sim_s) if sim_s > 0 else None,
+        "other_load_cpus": _other_load(busy0, own0, stack_cpu_s, wall1 - wall0),
     }
 
 
@@ -387,7 +413,7 @@ def _part_of(frames: list[str]) -> str:
 def _print_tables(result: dict[str, Any]) -> None:
     print(f"\nfull stack, lockstep, unthrottled ({result['cpus']} CPUs, load {result['load_avg_start']})")
     print(f"{'controller':<11}{'flight RTF':>11}{'whole RTF':>10}{'flight sim/wall s':>19}"
-          f"{'whole sim/wall s':>18}   CPU ms per sim s: sitl / autopilot / gcs")
+          f"{'whole sim/wall s':>18}   CPU ms per sim s: sitl / autopilot / gcs   other load (CPUs)")
     for f in result["flights"]:
         cpu = f["cpu_per_sim_s"] or {}
         cpu_text = " / ".join(
@@ -396,12 +422,13 @@ def _print_tables(result: dict[str, Any]) -> None:
         )
         print(f"{f['controller']:<11}{f['flight_rtf']:>11}{f['whole_run_rtf']:>10}"
               f"{f['flight_sim_s']:>9.1f}/{f['flight_wall_s']:<9.1f}"
-              f"{f['whole_run_sim_s']:>8.1f}/{f['whole_run_wall_s']:<9.1f}   {cpu_text}"
+              f"{f['whole_run_sim_s']:>8.1f}/{f['whole_run_wall_s']:<9.1f}   {cpu_text:<26}"
+              f"{f['other_load_cpus']:>6}"
               f"{'' if f['exit_status'] == 0 else '   (exit ' + str(f['exit_status']) + ')'}")
     if result["no_gcs"]:
         print("\nplant + autopilot, no ground station (bare listener)")
         print(f"{'controller':<11}{'IMU/physics Hz':>15}{'ground RTF':>11}{'hover RTF':>10}"
-              "   hover CPU ms per sim s: sitl / autopilot")
+              "   hover CPU ms per sim s: sitl / autopilot   other load (CPUs)")
         for r in result["no_gcs"]:
             cpu = r["hover"]["cpu_per_sim_s"] or {}
             cpu_text = " / ".join(
@@ -410,7 +437,8 @@ def _print_tables(result: dict[str, Any]) -> None:
             )
             rates = f"{r['imu_rate_hz']:g}/{r['physics_rate_hz']:g}"
             ground, hover = r["ground"]["rtf"], r["hover"]["rtf"]
-            print(f"{r['controller']:<11}{rates:>15}{ground:>11}{hover:>10}   {cpu_text}")
+            other = r["hover"]["other_load_cpus"]
+            print(f"{r['controller']:<11}{rates:>15}{ground:>11}{hover:>10}   {cpu_text:<22}{other:>6}")
     if result.get("handover"):
         h = result["handover"]
         print(f"\nhand-over: real plant + do-nothing autopilot, wall µs per frame ({h.get('frames')} frames)")
@@ -433,6 +461,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--controllers", default="mpc,pid", help="comma-separated flights to fly")
+    p.add_argument("--repeat", type=int, default=1, help="flights per controller (the median is judged)")
     p.add_argument("--rates", default="250/1000,200/1000,250/500",
                    help="IMU/physics Hz pairs for the no-GCS measurement ('' skips it)")
     p.add_argument("--no-gcs-controller", default="mpc", help="controller of the no-GCS hover")
@@ -458,8 +487,11 @@ async def run(opts: argparse.Namespace, work_dir: Path) -> dict[str, Any]:
         "no_gcs": [],
         "handover": None,
     }
-    for controller in filter(None, opts.controllers.split(",")):
-        result["flights"].append(await fly(controller, opts.seed, work_dir / f"fly-{controller}"))
+    controllers = list(filter(None, opts.controllers.split(",")))
+    for repeat in range(opts.repeat):
+        for controller in controllers:
+            run_dir = work_dir / f"fly-{controller}-{repeat}"
+            result["flights"].append(await fly(controller, opts.seed, run_dir))
     for pair in filter(None, opts.rates.split(",")):
         imu_hz, physics_hz = (float(x) for x in pair.split("/"))
         run_dir = work_dir / f"no-gcs-{imu_hz:g}-{physics_hz:g}"
@@ -471,10 +503,13 @@ async def run(opts: argparse.Namespace, work_dir: Path) -> dict[str, Any]:
     if opts.profile_s > 0:
         profiled = await fly("mpc", opts.seed, work_dir / "profile-mpc", opts.profile_s)
         result["flights"].append({**profiled, "controller": "mpc (profiled)"})
-    flights = [f for f in result["flights"] if "profile" not in f]
-    result["meets_target"] = bool(flights) and all(
-        f["exit_status"] == 0 and (f["flight_rtf"] or 0.0) >= TARGET_RTF for f in flights
-    )
+    result["median_flight_rtf"] = {
+        c: statistics.median(f["flight_rtf"] or 0.0 for f in result["flights"] if f["controller"] == c)
+        for c in controllers
+    }
+    result["meets_target"] = bool(controllers) and all(
+        f["exit_status"] == 0 for f in result["flights"]
+    ) and all(rtf >= TARGET_RTF for rtf in result["median_flight_rtf"].values())
     result["load_avg_end"] = [round(x, 2) for x in os.getloadavg()]
     return result
 
@@ -486,7 +521,10 @@ def main(argv: list[str] | None = None) -> None:
         result = asyncio.run(run(opts, Path(tmp)))
     _print_tables(result)
     verdict = "meets" if result["meets_target"] else "MISSES"
-    print(f"\ntarget: every flight >= {TARGET_RTF:g}x real time -> {verdict} it (goal {GOAL_RTF:g}x)")
+    medians = ", ".join(f"{c} {rtf:g}x" for c, rtf in result["median_flight_rtf"].items())
+    print(f"\nmedian flight RTF: {medians or '-'}")
+    print(f"target: each controller's median flight >= {TARGET_RTF:g}x real time -> {verdict} it "
+          f"(goal {GOAL_RTF:g}x)")
     opts.out.parent.mkdir(parents=True, exist_ok=True)
     opts.out.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {opts.out}")

@@ -119,7 +119,6 @@ class Plant:
     def frame(self) -> list[bytes]:
         """The encoded packets of the frame at :attr:`time_us`, in sending order; call once per frame."""
         t, s = self.time_us, self.state
-        wind = self.wind.wind_ned_mps
         home = self.config.home
         packets = []
         if self._gps_due.due(t):
@@ -127,16 +126,17 @@ class Plant:
         fix = self.gps.pop_ready(t)
         if fix is not None:
             packets.append(self.encoder.gps(t, fix))
-        specific_force = self.model.specific_force_frd(s, wind)
         if self._truth_due.due(t):
+            wind = self.wind.wind_ned_mps
             lat_lon_alt = ned_to_geodetic(s.pos_ned_m, home.lat_deg, home.lon_deg, home.alt_m)
             airspeed = math.dist(s.vel_ned_mps, wind)
             indicated = airspeed * math.sqrt(isa_density_ratio(lat_lon_alt[2]))
+            specific_force = self.model.specific_force_frd(s, wind)
             packets.append(
                 self.encoder.state_quaternion(t, s, lat_lon_alt, specific_force, airspeed, indicated)
             )
-        if self._frame_mean is None:
-            imu = self.imu.sample(specific_force, s.rates_frd_rps)
+        if self._frame_mean is None:  # the first frame: nothing integrated yet, the IMU reads the model
+            imu = self.imu.sample(self.model.specific_force_frd(s, self.wind.wind_ned_mps), s.rates_frd_rps)
         else:
             accel_ned, rates_frd = self._frame_mean
             imu = self.imu.sample(

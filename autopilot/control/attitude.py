@@ -108,8 +108,8 @@ class AttitudeController:
         thrust_n = float(setpoint.thrust_n)
         if math.isfinite(thrust_n):
             self._last_thrust_n = max(thrust_n, 0.0)
-        q = _normalized(tuple(float(v) for v in state.quat_wxyz))  # type: ignore[arg-type]
-        qd = _normalized(tuple(float(v) for v in setpoint.quat_wxyz))  # type: ignore[arg-type]
+        q = _normalized(tuple(np.asarray(state.quat_wxyz, dtype=float).tolist()))  # type: ignore[arg-type]
+        qd = _normalized(tuple(np.asarray(setpoint.quat_wxyz, dtype=float).tolist()))  # type: ignore[arg-type]
         self.last_update_valid = q is not None and qd is not None and math.isfinite(thrust_n)
         if q is None or qd is None:
             return RateThrustSetpoint(state.time_us, np.zeros(3), self._last_thrust_n)

@@ -40,6 +40,7 @@ UNAIDED_VEL_STD_MPS = 0.5
 """Velocity uncertainty from alignment (at rest) until the first GPS fix resets it."""
 
 _ATT_ACCEL_BIAS = np.r_[ATT, ACCEL_BIAS]
+_EYE3 = np.eye(3)
 
 
 class _ErrorStateFilter(ExtendedKalmanFilter):
@@ -56,7 +57,10 @@ def _given(_dx: np.ndarray, value: np.ndarray) -> np.ndarray:
 
 def _finite(*values: np.ndarray) -> bool:
     """True if every element is finite (a sum is non-finite if any term is inf or NaN)."""
-    return math.isfinite(float(sum(float(v.sum()) for v in values)))
+    total = 0.0
+    for v in values:
+        total += v.sum()
+    return math.isfinite(total)
 
 
 class NavigationEkf:
@@ -254,8 +258,13 @@ class NavigationEkf:
             quat_wxyz=nom.quat_wxyz.copy(),
             rates_frd_rps=nom.rates_frd_rps.copy(),
             accel_ned_mps2=nom.accel_ned_mps2.copy(),
-            valid=self._aligned and self._validity()[4],
+            valid=self._aligned and self.healthy,
         )
+
+    @property
+    def healthy(self) -> bool:
+        """``health.healthy`` (valid, nothing timed out, no test persistently failing), cheaply."""
+        return self._validity()[4]
 
     @property
     def health(self) -> EkfHealth:
@@ -359,7 +368,7 @@ class NavigationEkf:
         kf.update(innovation, _given, _given, R=r_mat, args=(h_mat,), hx_args=(self._zeros[len(innovation)],))
         dx = kf.x
         self._nominal.inject(dx)
-        g_mat = np.eye(3) + 0.5 * skew(dx[ATT])  # global attitude error: δθ⁺ ≈ (I + ½[δθ̂]×) δθ − δθ̂
+        g_mat = _EYE3 + 0.5 * skew(dx[ATT])  # global attitude error: δθ⁺ ≈ (I + ½[δθ̂]×) δθ − δθ̂
         p_mat = kf.P
         p_mat[ATT, :] = g_mat @ p_mat[ATT, :]
         p_mat[:, ATT] = p_mat[:, ATT] @ g_mat.T

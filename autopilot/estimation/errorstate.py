@@ -113,11 +113,11 @@ class NominalState:
         self.gyro_bias_rps += dx[GYRO_BIAS]
         self.accel_bias_mps2 += dx[ACCEL_BIAS]
         self.baro_offset_m += float(dx[BARO_OFFSET])
-        tx, ty, tz = float(dx[6]), float(dx[7]), float(dx[8])
+        tx, ty, tz = dx[ATT].tolist()
         angle = math.sqrt(tx * tx + ty * ty + tz * tz)
         s = math.sin(0.5 * angle) / angle if angle > 1e-12 else 0.5
         dw, ex, ey, ez = math.cos(0.5 * angle), s * tx, s * ty, s * tz
-        qw, qx, qy, qz = (float(c) for c in self.quat_wxyz)
+        qw, qx, qy, qz = self.quat_wxyz.tolist()
         nw = dw * qw - ex * qx - ey * qy - ez * qz
         nx = dw * qx + ex * qw + ey * qz - ez * qy
         ny = dw * qy - ex * qz + ey * qw + ez * qx
@@ -132,9 +132,9 @@ def update_transition(f_mat: np.ndarray, nominal: NominalState, dt_s: float) -> 
 
     Only the blocks that change are written; the rest of ``f_mat`` must hold the identity.
     """
-    for i in range(3):
-        f_mat[i, 3 + i] = dt_s
-    fn, fe, fd = (float(c) * dt_s for c in nominal.specific_force_ned_mps2)
+    f_mat[0, 3] = f_mat[1, 4] = f_mat[2, 5] = dt_s
+    sn, se, sd = nominal.specific_force_ned_mps2.tolist()
+    fn, fe, fd = sn * dt_s, se * dt_s, sd * dt_s
     # −[R ã]× · dt
     f_mat[3, 7], f_mat[3, 8] = fd, -fe
     f_mat[4, 6], f_mat[4, 8] = -fd, fn
