@@ -16,6 +16,7 @@ from autopilot.command_handlers import FlightCommands
 from autopilot.estimation.config import EkfConfig
 from autopilot.flight import CONTROL_CONFIGS, FlightCore, Motors
 from autopilot.hil import GeodeticOrigin, HilLink
+from autopilot.navigation import modes
 from autopilot.navigation.config import CONFIG_CLASSES as NAVIGATION_CONFIGS
 from autopilot.navigation.config import ControllerType
 from autopilot.navigation.events import (
@@ -107,8 +108,7 @@ class Autopilot:
                     self.missions.set_current(event.seq)
                 finally:
                     self._reporting_progress = False
-                mode = self.commander.mode
-                active = mode.main == 4 and mode.sub == 4  # AUTO.MISSION
+                active = self.commander.mode == modes.MISSION
                 self.mission_server.set_mission_state(
                     event.mission_state, MISSION_MODE_ACTIVE if active else MISSION_MODE_SUSPENDED
                 )
@@ -117,7 +117,7 @@ class Autopilot:
                 log.info("%s", event)
 
     def on_origin(self, origin: GeodeticOrigin) -> None:
-        """Home is the EKF origin: the first 3D GPS fix."""
+        """Home is the EKF origin (the mean of the first GPS fixes, see :data:`hil.ORIGIN_FIXES`)."""
         self.commander.set_home(origin.lat_deg, origin.lon_deg, origin.alt_m)
         home = self.telemetry.home_position()
         if home is not None:

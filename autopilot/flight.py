@@ -45,6 +45,7 @@ from autopilot.topics import (
 from flightkit.airframe import Airframe
 from flightkit.frames import euler_from_quat, quat_from_euler
 from flightkit.simclock import RateSchedule
+from flightkit.transport import mavlink
 
 log = logging.getLogger("autopilot.flight")
 
@@ -56,7 +57,6 @@ CONTROL_CONFIGS = (
 """Config classes the control loops are built from (rebuilt when one of their parameters changes)."""
 _CONTROL_PARAMS = {spec.name for cls in CONTROL_CONFIGS for spec in specs_of(cls)}
 _NAVIGATION_PARAMS = {spec.name for cls in (NavigationConfig, LandDetectorConfig) for spec in specs_of(cls)}
-_LANDED_ON_GROUND = 1  # MAV_LANDED_STATE_ON_GROUND
 
 Motors = tuple[float, float, float, float]
 _MOTORS_OFF: Motors = (0.0, 0.0, 0.0, 0.0)
@@ -182,7 +182,7 @@ class FlightCore:
         events = commander.pop_events()
         if events:
             self.on_events(events)
-        flying = commander.armed and commander.landed_state != _LANDED_ON_GROUND
+        flying = commander.armed and commander.landed_state != mavlink.MAV_LANDED_STATE_ON_GROUND
         if flying and not self._flying:
             self.controller.reset(state, None)
             self.rate.reset()
