@@ -31,6 +31,7 @@ _ACCEL_GYRO_BITS = 0x3F
 _MAG_BITS = 0x1C0
 _PRESSURE_ALT_BIT = 0x800
 _LOCKSTEP_FLAG = 1
+_UNUSED_CONTROLS = (0.0,) * 12  # HIL_ACTUATOR_CONTROLS channels 5-16
 ORIGIN_FIXES = 50
 """3D fixes averaged into the origin (5 s at 10 Hz): one fix would put the whole local frame off by
 its noise (0.35 m per axis, 0.8 m vertically); the mean of 50 is off by a seventh of that."""
@@ -164,8 +165,8 @@ class HilLink:
         motors, armed = self.handler.on_imu_frame(imu, baro, mag)
         self.frames_run += 1
         mode = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0
-        self._last_answer = link.mav.hil_actuator_controls_encode(
-            t_us, [*motors, *([0.0] * 12)], mode, _LOCKSTEP_FLAG
+        self._last_answer = mavlink.MAVLink_hil_actuator_controls_message(
+            t_us, [*motors, *_UNUSED_CONTROLS], mode, _LOCKSTEP_FLAG
         )
         link.send(self._last_answer)
         self.handler.on_frame_answered(t_us)

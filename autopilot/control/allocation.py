@@ -74,8 +74,10 @@ class ControlAllocator:
     def allocate(self, setpoint: TorqueThrustSetpoint) -> AllocationResult:
         """Motor commands for ``setpoint``; never NaN."""
         thrust_n = float(setpoint.thrust_n)
-        tq = [float(v) for v in setpoint.torque_frd_nm[:3]]
-        nan_input = not math.isfinite(thrust_n) or not all(math.isfinite(v) for v in tq)
+        tq = np.asarray(setpoint.torque_frd_nm, dtype=float).tolist()[:3]
+        nan_input = not (
+            math.isfinite(thrust_n) and math.isfinite(tq[0]) and math.isfinite(tq[1]) and math.isfinite(tq[2])
+        )
         if not math.isfinite(thrust_n):
             idle = np.full(4, self.config.cmd_min)
             return AllocationResult(idle, (False,) * 3, (False,) * 3, False, True)
@@ -115,10 +117,8 @@ class ControlAllocator:
         if k_yaw < 1.0:
             sat_pos[2], sat_neg[2] = y > 0.0, y < 0.0
         c_min, c_max = self.config.cmd_min, self.config.cmd_max
-        cmds = np.empty(4)
-        for i in range(4):
-            s = base[i] + k_yaw * yv[i]
-            cmds[i] = min(max(math.sqrt(max(s, 0.0)), c_min), c_max)
+        motor_s = [b + k_yaw * dy for b, dy in zip(base, yv, strict=True)]
+        cmds = np.array([min(max(math.sqrt(max(s, 0.0)), c_min), c_max) for s in motor_s])
         return AllocationResult(cmds, tuple(sat_pos), tuple(sat_neg), thrust_changed, nan_input)  # type: ignore[arg-type]
 
 

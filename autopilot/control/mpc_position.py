@@ -160,7 +160,8 @@ class MpcPositionController:
         self.last_solve_time_s = 0.0
         self.last_iterations = 0
         self.last_status = "not run"
-        self.last_plan: MpcPlan | None = None
+        self._plan_x: np.ndarray | None = None  # the last solution, unpacked by :attr:`last_plan`
+        self._plan_pos = np.zeros(3)
         self.reset(EstimatedState(time_us=0), None)
 
     # ----------------------------------------------------------------------------------- QP structure
@@ -225,6 +226,12 @@ class MpcPositionController:
         self._e = np.stack([m.e for m in self.models])  # (3, 4)
         self._f = np.zeros((3, nz))  # effect of the estimate's drift c per step: p += c · dt
         self._f[:, 0] = self.dt_s
+        # Per-step work arrays: the reference z^ref per axis and step, and views of q by axis and step.
+        self._zref = np.zeros((3, n + 1, nz))
+        self._zref_by_step = self._zref.transpose(1, 0, 2)  # (N+1, 3, 4) view
+        self._qz = self._q.reshape(3, self._nva)[:, : self._nzv].reshape(3, n + 1, nz)  # view of q
+        self._neg_stage = -self._stage[:, None, :]
+        self._neg_terminal = -self._terminal
 
     # ----------------------------------------------------------------------------------- interface
     def reset(self, state: EstimatedState, last: AttitudeThrustSetpoint | None) -> None:
@@ -309,34 +316,36 @@ class MpcPositionController:
     def _solve(
         self, pos: np.ndarray, vel: np.ndarray, rows: tuple[np.ndarray, np.ndarray, np.ndarray]
     ) -> np.ndarray | None:
-        n, nz = self.n, AUG_STATES
+        n = self.n
         ref_pos, ref_vel, ref_acc = rows
         dist, drift = self.observer.dist_mps2, self.observer.drift_mps
-        # The estimated velocity that moves the estimated position along the reference: ṗ̂ = v̂ + c.
-        ref_vel = ref_vel - drift
-        # Acceleration the model's lag state must reach to follow the reference (N+1, 3).
-        a_need = ref_acc + self._drag_per_s * ref_vel - dist
+        # z^ref written in place, step-major view (N+1, 3, 4) of the per-axis array.
+        zr = self._zref_by_step
         # Positions relative to the current estimate: the model is translation invariant, and small
         # numbers keep OSQP's relative tolerances meaningful (absolute positions would bias the optimum).
-        zref = np.empty((3, n + 1, nz))
-        zref[:, :, 0] = (ref_pos - pos).T
-        zref[:, :, 1] = ref_vel.T
-        zref[:, :, 2] = a_need.T
-        zref[:, 1:, 3] = a_need[:-1].T
-        zref[:, 0, 3] = 0.0
-        q = self._q.reshape(3, self._nva)
-        qz = q[:, : self._nzv].reshape(3, n + 1, nz)
-        qz[:] = -self._stage[:, None, :] * zref
+        np.subtract(ref_pos, pos, out=zr[:, :, 0])
+        # The estimated velocity that moves the estimated position along the reference: ṗ̂ = v̂ + c.
+        np.subtract(ref_vel, drift, out=zr[:, :, 1])
+        # Acceleration the model's lag state must reach to follow the reference: a + k·v_ref − d̂.
+        a_need = zr[:, :, 2]
+        np.multiply(self._drag_per_s, zr[:, :, 1], out=a_need)
+        a_need += ref_acc
+        a_need -= dist
+        zr[1:, :, 3] = a_need[:-1]
+        zr[0, :, 3] = 0.0
+        zref, qz = self._zref, self._qz
+        np.multiply(self._neg_stage, zref, out=qz)
         qz[:, 0, :] = 0.0
-        qz[:, n, :] = -np.einsum("jab,jb->ja", self._terminal, zref[:, n, :])
+        np.einsum("jab,jb->ja", self._neg_terminal, zref[:, n, :], out=qz[:, n, :])
 
-        u_prev = np.clip(self._u_applied, self.u_min, self.u_max)
-        self._eq_rhs[:, 0, 0] = 0.0
-        self._eq_rhs[:, 0, 1] = vel
-        self._eq_rhs[:, 0, 2] = self.observer.acc_mps2
-        self._eq_rhs[:, 0, 3] = u_prev
-        self._eq_rhs[:, 1:, :] = (self._e * dist[:, None] + self._f * drift[:, None])[:, None, :]
-        eq = self._eq_rhs.reshape(-1)
+        u_prev = np.minimum(np.maximum(self._u_applied, self.u_min), self.u_max)
+        eq_rhs = self._eq_rhs
+        eq_rhs[:, 0, 0] = 0.0
+        eq_rhs[:, 0, 1] = vel
+        eq_rhs[:, 0, 2] = self.observer.acc_mps2
+        eq_rhs[:, 0, 3] = u_prev
+        eq_rhs[:, 1:, :] = (self._e * dist[:, None] + self._f * drift[:, None])[:, None, :]
+        eq = eq_rhs.reshape(-1)
         self._l[: self._n_eq] = eq
         self._u[: self._n_eq] = eq
 
@@ -344,14 +353,15 @@ class MpcPositionController:
         self._solver.update(q=self._q, l=self._l, u=self._u)
         res = self._solver.solve(raise_error=False)
         elapsed_s = time.perf_counter() - t0
+        info = res.info
         self.last_solve_time_s = elapsed_s
-        self.last_iterations = int(res.info.iter)
-        self.last_status = str(res.info.status)
+        self.last_iterations = int(info.iter)
+        self.last_status = str(info.status)
         self.solve_times_s.append(elapsed_s)
         self.iterations.append(self.last_iterations)
         x = res.x
         ok = (
-            int(res.info.status_val) == int(osqp.SolverStatus.OSQP_SOLVED)
+            int(info.status_val) == int(osqp.SolverStatus.OSQP_SOLVED)
             and elapsed_s <= self.config.budget_ms * 1e-3
             and x is not None
             and np.isfinite(x).all()
@@ -359,15 +369,25 @@ class MpcPositionController:
         if not ok:
             self.solve_failures += 1
             return None
+        self._plan_x = x.copy()  # the solver may reuse its solution buffer
+        self._plan_pos[:] = pos
+        return x.reshape(3, self._nva)[:, AUG_STATES + 3].copy()  # u_0 = z_1[3] per axis
+
+    @property
+    def last_plan(self) -> MpcPlan | None:
+        """The prediction of the last successful solve (None before the first)."""
+        x = self._plan_x
+        if x is None:
+            return None
+        n, nz = self.n, AUG_STATES
         xa = x.reshape(3, self._nva)
         z = xa[:, : self._nzv].reshape(3, n + 1, nz)
-        self.last_plan = MpcPlan(
+        return MpcPlan(
             u_mps2=z[:, 1:, 3].T.copy(),
             du_mps2=xa[:, self._nzv :].T.copy(),
-            pos_m=z[:, :, 0].T + pos,
+            pos_m=z[:, :, 0].T + self._plan_pos,
             vel_mps=z[:, :, 1].T.copy(),
         )
-        return z[:, 1, 3].copy()
 
 
 def _resample(

@@ -99,14 +99,11 @@ class RateController:
         thrust_n = float(setpoint.thrust_n)
         if math.isfinite(thrust_n):
             self._last_thrust_n = max(thrust_n, 0.0)
-        w = (float(state.rates_frd_rps[0]), float(state.rates_frd_rps[1]), float(state.rates_frd_rps[2]))
-        sp = (
-            float(setpoint.rates_frd_rps[0]),
-            float(setpoint.rates_frd_rps[1]),
-            float(setpoint.rates_frd_rps[2]),
-        )
-        w_ok = all(math.isfinite(v) for v in w)
-        sp_ok = all(math.isfinite(v) for v in sp)
+        wx, wy, wz = np.asarray(state.rates_frd_rps, dtype=float).tolist()[:3]
+        spx, spy, spz = np.asarray(setpoint.rates_frd_rps, dtype=float).tolist()[:3]
+        w, sp = (wx, wy, wz), (spx, spy, spz)
+        w_ok = math.isfinite(wx) and math.isfinite(wy) and math.isfinite(wz)
+        sp_ok = math.isfinite(spx) and math.isfinite(spy) and math.isfinite(spz)
         self.last_update_valid = w_ok and sp_ok and math.isfinite(thrust_n)
         if not w_ok:
             self._rate_prev = None

@@ -32,7 +32,7 @@ from autopilot.estimation.errorstate import (
 from autopilot.estimation.health import USEC_PER_S, EkfHealth, SensorChannel, innovation_test_ratio
 from autopilot.estimation.measurements import heading_innovation
 from autopilot.topics import BaroSample, EstimatedState, GpsSample, ImuSample, MagSample
-from flightkit.frames import quat_to_rotmat, skew
+from flightkit.frames import quat_to_rotmat
 
 UNAIDED_POS_STD_M = 10.0
 """Position uncertainty from alignment until the first GPS fix resets it."""
@@ -40,7 +40,6 @@ UNAIDED_VEL_STD_MPS = 0.5
 """Velocity uncertainty from alignment (at rest) until the first GPS fix resets it."""
 
 _ATT_ACCEL_BIAS = np.r_[ATT, ACCEL_BIAS]
-_EYE3 = np.eye(3)
 
 
 class _ErrorStateFilter(ExtendedKalmanFilter):
@@ -59,7 +58,7 @@ def _finite(*values: np.ndarray) -> bool:
     """True if every element is finite (a sum is non-finite if any term is inf or NaN)."""
     total = 0.0
     for v in values:
-        total += v.sum()
+        total += sum(v.tolist()) if v.ndim == 1 else v.sum()  # on a few elements Python's sum is cheaper
     return math.isfinite(total)
 
 
@@ -91,6 +90,7 @@ class NavigationEkf:
         self._gps_vel = SensorChannel()
         self._baro = SensorChannel()
         self._mag = SensorChannel()
+        self._channels = (self._gps_pos, self._gps_vel, self._baro, self._mag)
         self._imu_samples = 0
         self._imu_rejected = 0
         self._imu_gaps = 0
@@ -307,10 +307,7 @@ class NavigationEkf:
             attitude_valid
             and position_valid
             and velocity_valid
-            and not any(
-                c.timed_out(now, tout) or c.failing(now, fail)
-                for c in (self._gps_pos, self._gps_vel, self._baro, self._mag)
-            )
+            and not any(c.timed_out(now, tout) or c.failing(now, fail) for c in self._channels)
         )
         return imu_timed_out, attitude_valid, position_valid, velocity_valid, healthy
 
@@ -368,11 +365,15 @@ class NavigationEkf:
         kf.update(innovation, _given, _given, R=r_mat, args=(h_mat,), hx_args=(self._zeros[len(innovation)],))
         dx = kf.x
         self._nominal.inject(dx)
-        g_mat = _EYE3 + 0.5 * skew(dx[ATT])  # global attitude error: δθ⁺ ≈ (I + ½[δθ̂]×) δθ − δθ̂
+        # global attitude error: δθ⁺ ≈ (I + ½[δθ̂]×) δθ − δθ̂
+        hx, hy, hz = (0.5 * dx[ATT]).tolist()
+        g_mat = np.array([[1.0, -hz, hy], [hz, 1.0, -hx], [-hy, hx, 1.0]])
         p_mat = kf.P
         p_mat[ATT, :] = g_mat @ p_mat[ATT, :]
         p_mat[:, ATT] = p_mat[:, ATT] @ g_mat.T
-        kf.P = 0.5 * (p_mat + p_mat.T)
+        sym = p_mat + p_mat.T
+        sym *= 0.5
+        kf.P = sym
         dx[:] = 0.0
 
     def _reset_position(self, gps: GpsSample) -> None:
