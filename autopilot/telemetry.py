@@ -3,16 +3,19 @@ stream scheduler (rates in simulated time, shared/CONTRACT.md "Telemetry").
 
 ``time_boot_ms`` is simulated time since the plant started (the same zero as HIL ``time_usec``), so
 every stream and the relayed truth share one clock.
+
+NAMED_VALUE_INT carries the MPC's health counters the way PX4 exposes custom debug values:
+``MPC_FAIL`` (QPs not solved to tolerance) and ``MPC_FALLBK`` (50 Hz steps the PID flew instead), both
+totals since the autopilot started, also across the rebuilds of the controller a parameter change causes.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 from autopilot.flight import FlightCore
 from autopilot.services.links import LinkSet
-from autopilot.services.streams import StreamScheduler
+from autopilot.services.streams import MessageBuilder, StreamScheduler
 from flightkit.frames import euler_from_quat, ned_to_geodetic
 from flightkit.transport import mavlink
 
@@ -31,6 +34,8 @@ _CONTROL = (
 _POSITION_TARGET_MASK = M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 _ATTITUDE_TARGET_MASK = 0  # body rates, thrust and attitude all given
 _PWM_MIN_US, _PWM_MAX_US = 1000, 2000
+MPC_SOLVE_FAILURES_NAME = "MPC_FAIL"
+MPC_FALLBACKS_NAME = "MPC_FALLBK"
 
 
 class Telemetry:
@@ -40,10 +45,12 @@ class Telemetry:
         self.core = core
         self.links = links
         self.truth: M.MAVLink_hil_state_quaternion_message | None = None
+        self._mpc = core.mpc  # the controller instance the counts below leave out
+        self._mpc_earlier = (0, 0)  # (solve failures, fallbacks) of the instances it replaced
 
     def register(self, streams: StreamScheduler) -> None:
         """Add every stream at its contract rate (Hz, simulated time)."""
-        table: list[tuple[int, Callable[[], M.MAVLink_message | None], float]] = [
+        table: list[tuple[int, MessageBuilder, float]] = [
             (M.MAVLINK_MSG_ID_SYS_STATUS, self.sys_status, 1.0),
             (M.MAVLINK_MSG_ID_ATTITUDE, self.attitude, 20.0),
             (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self.local_position_ned, 10.0),
@@ -57,6 +64,7 @@ class Telemetry:
             (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, self.position_target_local_ned, 10.0),
             (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, self.servo_output_raw, 10.0),
             (M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, self.relayed_truth, 25.0),
+            (M.MAVLINK_MSG_ID_NAMED_VALUE_INT, self.mpc_counters, 1.0),
         ]
         for msg_id, builder, rate_hz in table:
             streams.add(msg_id, builder, rate_hz)
@@ -199,3 +207,17 @@ class Telemetry:
     def relayed_truth(self) -> M.MAVLink_hil_state_quaternion_message | None:
         """The plant's newest ground truth, passed on unchanged (never used by the estimator)."""
         return self.truth
+
+    def mpc_counters(self) -> list[M.MAVLink_named_value_int_message]:
+        """NAMED_VALUE_INT ``MPC_FAIL`` and ``MPC_FALLBK``: the MPC's totals since start."""
+        mpc = self.core.mpc
+        if mpc is not self._mpc:  # rebuilt by a parameter change: the old one's counts are final
+            failures, fallbacks = self._mpc_earlier
+            self._mpc_earlier = (failures + self._mpc.solve_failures, fallbacks + self._mpc.fallbacks)
+            self._mpc = mpc
+        failures, fallbacks = self._mpc_earlier
+        totals = (
+            (MPC_SOLVE_FAILURES_NAME, failures + mpc.solve_failures),
+            (MPC_FALLBACKS_NAME, fallbacks + mpc.fallbacks),
+        )
+        return [M.MAVLink_named_value_int_message(self._time_boot_ms, name.encode(), n) for name, n in totals]

@@ -5,6 +5,9 @@ without processes or sockets. Physics at 1 kHz (semi-implicit Euler): first-orde
 thrust and torques, linear drag on air-relative velocity, gravity, a flat ground. The autopilot side
 runs the real classes at their rates: position controller at 50 Hz, attitude + rate + allocation at
 250 Hz, fed with the true state (optionally with seeded white noise on position and velocity).
+
+The reference horizon and the 50 Hz record come from the controllers' test models
+(:mod:`tests.unit.control.closed_loop`, their one home; the product packages import neither).
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ from autopilot.control import (
 )
 from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHorizon
 from flightkit.airframe import Airframe, load_airframe
-from flightkit.frames import GRAVITY_MPS2, quat_to_rotmat
+from flightkit.frames import GRAVITY_MPS2, quat_multiply, quat_to_rotmat
+from tests.unit.control.closed_loop import Trace, horizon
 
 PHYSICS_HZ = 1000
 INNER_DIV = 4  # 250 Hz
@@ -120,11 +124,8 @@ class SquareMission:
         return self.segments[-1].sample(t_s)
 
     def horizon(self, time_us: int, rows: int, dt_s: float) -> ReferenceHorizon:
-        t0 = time_us * 1e-6
-        pos, vel, acc = np.empty((rows, 3)), np.empty((rows, 3)), np.empty((rows, 3))
-        for k in range(rows):
-            pos[k], vel[k], acc[k] = self.sample(t0 + k * dt_s)
-        return ReferenceHorizon(time_us, dt_s, pos, vel, acc, np.zeros(rows))
+        """The reference from ``time_us`` on, ``rows`` samples ``dt_s`` apart, heading north."""
+        return horizon(self.sample, time_us, rows, dt_s=dt_s)
 
 
 # --------------------------------------------------------------------------------------------- plant
@@ -178,34 +179,11 @@ class RigidBodyQuad:
         if theta > 1e-12:
             s = math.sin(theta / 2) / theta
             dq = np.array([math.cos(theta / 2), ang[0] * s, ang[1] * s, ang[2] * s])
-            w0, x0, y0, z0 = self.quat
-            dw, dx, dy, dz = dq
-            q = np.array(
-                [
-                    w0 * dw - x0 * dx - y0 * dy - z0 * dz,
-                    w0 * dx + x0 * dw + y0 * dz - z0 * dy,
-                    w0 * dy - x0 * dz + y0 * dw + z0 * dx,
-                    w0 * dz + x0 * dy - y0 * dx + z0 * dw,
-                ]
-            )
+            q = quat_multiply(self.quat, dq)
             self.quat = q / math.sqrt(float(q @ q))
 
 
 # --------------------------------------------------------------------------------------------- loop
-@dataclass
-class FlightLog:
-    """50 Hz samples of a flight (NED)."""
-
-    t_s: list[float] = field(default_factory=list)
-    pos: list[np.ndarray] = field(default_factory=list)
-    ref_pos: list[np.ndarray] = field(default_factory=list)
-    acc_cmd: list[np.ndarray] = field(default_factory=list)
-    tilt_deg: list[float] = field(default_factory=list)
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return np.array(self.t_s), np.array(self.pos), np.array(self.ref_pos)
-
-
 def fly(
     controller: PositionController,
     mission: SquareMission,
@@ -218,14 +196,14 @@ def fly(
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0),
     plant_airframe: Airframe | None = None,
     seed: int = 0,
-) -> FlightLog:
-    """Fly ``mission`` with ``controller`` from the ground; returns the 50 Hz log."""
+) -> Trace:
+    """Fly ``mission`` with ``controller`` from the ground; returns the 50 Hz record (true states)."""
     af = airframe or load_airframe()
     plant = RigidBodyQuad(plant_airframe or af)
     plant.wind_ned_mps = np.array(wind_ned_mps, dtype=float)
     att, rate, alloc = AttitudeController(), RateController(airframe=af), ControlAllocator(airframe=af)
     rng = np.random.default_rng(seed)
-    log = FlightLog()
+    log = Trace()
     steps = int(mission.duration_s * PHYSICS_HZ)
     att_sp: AttitudeThrustSetpoint | None = None
     cmds = np.zeros(4)
@@ -258,9 +236,9 @@ def fly(
                 att_sp = controller.update(est, ref)
                 log.t_s.append(time_us * 1e-6)
                 log.pos.append(plant.pos.copy())
+                log.vel.append(plant.vel.copy())
                 log.ref_pos.append(ref.pos_ned_m[0].copy())
-                log.acc_cmd.append(att_sp.acc_cmd_ned_mps2.copy())
-                log.tilt_deg.append(math.degrees(math.acos(min(1.0, quat_to_rotmat(plant.quat)[2, 2]))))
+                log.setpoints.append(att_sp)
             assert att_sp is not None
             on_ground = plant.pos[2] >= 0.0 and att_sp.thrust_n < plant.af.mass_kg * GRAVITY_MPS2
             rsp = att.update(state, att_sp)
@@ -273,9 +251,9 @@ def fly(
 
 
 # --------------------------------------------------------------------------------------------- metrics
-def cross_track(log: FlightLog, mission: SquareMission) -> np.ndarray:
+def cross_track(log: Trace, mission: SquareMission) -> np.ndarray:
     """Horizontal distance (m) from each leg's line, for the samples taken while a leg is being flown."""
-    t, pos, _ = log.arrays()
+    t, pos = log.array("t_s"), log.array("pos")
     out = []
     for leg in mission.legs():
         sel = (t >= leg.t0_s) & (t < leg.t0_s + leg.move_s)
@@ -285,9 +263,9 @@ def cross_track(log: FlightLog, mission: SquareMission) -> np.ndarray:
     return np.concatenate(out)
 
 
-def takeoff_metrics(log: FlightLog, mission: SquareMission) -> tuple[float, float]:
+def takeoff_metrics(log: Trace, mission: SquareMission) -> tuple[float, float]:
     """Time (s) to reach 95 % of the takeoff altitude and the overshoot (% of it) during the hover."""
-    t, pos, _ = log.arrays()
+    t, pos = log.array("t_s"), log.array("pos")
     alt = -pos[:, 2]
     end = mission.segments[0].t1_s
     sel = t < end

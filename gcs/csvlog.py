@@ -2,8 +2,10 @@
 
 Truth comes from the relayed HIL_STATE_QUATERNION (position from lat/lon/alt around HOME_POSITION),
 the estimate from LOCAL_POSITION_NED + ATTITUDE, the reference from POSITION_TARGET_LOCAL_NED, the
-controller output from ATTITUDE_TARGET, the motors from SERVO_OUTPUT_RAW, and armed / mode / mission
-item / landed state / flight phase from HEARTBEAT, MISSION_CURRENT and EXTENDED_SYS_STATE.
+controller output from ATTITUDE_TARGET, the motors from SERVO_OUTPUT_RAW, armed / mode / mission
+item / landed state / flight phase from HEARTBEAT, MISSION_CURRENT and EXTENDED_SYS_STATE, and the MPC's
+solve failures and fallbacks (totals since the autopilot started) from NAMED_VALUE_INT ``MPC_FAIL`` and
+``MPC_FALLBK`` (NaN until the first one).
 
 The clock is the newest ``time_usec`` (HIL_STATE_QUATERNION) or ``time_boot_ms`` (the autopilot's
 messages) seen; both count simulated time from the start of the simulation. Each row holds the latest
@@ -41,6 +43,8 @@ STATE_COLUMNS = (
     "{}_r_radps",
 )
 TEXT_COLUMNS = ("landed_state", "mode", "phase")
+NAMED_COUNTER_COLUMNS = {"MPC_FAIL": "mpc_solve_failures", "MPC_FALLBK": "mpc_fallbacks"}
+"""NAMED_VALUE_INT name -> the column holding its latest value."""
 SAMPLE_TIME_COLUMNS = ("truth_time_s", "est_pos_time_s", "est_att_time_s", "ref_time_s")
 """Simulated time (s) of the HIL_STATE_QUATERNION, LOCAL_POSITION_NED, ATTITUDE and
 POSITION_TARGET_LOCAL_NED whose values a row holds."""
@@ -59,6 +63,7 @@ COLUMNS = (
     *(f"motor{i}_pwm_us" for i in range(1, 5)),
     "armed",
     "mission_seq",
+    *NAMED_COUNTER_COLUMNS.values(),
     *TEXT_COLUMNS,
 )
 DEFAULT_RATE_HZ = 20.0
@@ -101,6 +106,7 @@ class TelemetryCsv:
             "MISSION_CURRENT": self._on_mission_current,
             "EXTENDED_SYS_STATE": self._on_extended_sys_state,
             "HOME_POSITION": self._on_home,
+            "NAMED_VALUE_INT": self._on_named_value_int,
         }
 
     def write(self, msg: mavlink.MAVLink_message) -> None:
@@ -201,6 +207,12 @@ class TelemetryCsv:
     def _on_extended_sys_state(self, msg: mavlink.MAVLink_message) -> None:
         name = enum_name("MAV_LANDED_STATE", msg.landed_state)
         self._values["landed_state"] = name.removeprefix("MAV_LANDED_STATE_")
+
+    def _on_named_value_int(self, msg: mavlink.MAVLink_message) -> None:
+        column = NAMED_COUNTER_COLUMNS.get(msg.name)
+        if column is not None:
+            self._advance(msg.time_boot_ms * 1000)
+            self._values[column] = msg.value
 
     def _on_home(self, msg: mavlink.MAVLink_message) -> None:
         self._home = (msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)

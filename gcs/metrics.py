@@ -17,7 +17,11 @@ was sampled (the CSV's ``*_time_s`` columns), however many rows held it:
 - control activity: RMS of the true roll and pitch rate on the straight legs (flying straight at
   constant speed needs none: this is how much the vehicle is jostled to hold the line);
 - EKF error: estimated minus true position (3-D, horizontal, vertical) and the attitude error angle,
-  while armed, with the truth interpolated to each estimate's own sample time.
+  while armed, with the truth interpolated to each estimate's own sample time;
+- MPC health: the autopilot's totals of QPs not solved (``mpc_solve_failures``) and of steps the PID
+  flew instead (``mpc_fallbacks``), the last values the log received (None if it received none).
+
+:data:`METRICS` names every key with its label and unit: ``gcs report`` shows them in that order.
 """
 
 from __future__ import annotations
@@ -38,6 +42,47 @@ CORNER_EXCLUSION_M = 1.5
 RISE_FRACTION = 0.95
 MAX_INTERPOLATION_GAP_S = 0.2
 """Truth (25 Hz) and reference (10 Hz) are interpolated between samples at most this far apart."""
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One key of :func:`flight_metrics`: how the report shows it."""
+
+    key: str
+    label: str  # what it measures, with the unit in parentheses
+    digits: int = 3  # decimals shown
+
+
+METRICS: tuple[Metric, ...] = (
+    Metric("armed_time_s", "time armed (s)", 1),
+    Metric("takeoff_liftoff_time_s", "liftoff at simulated time (s)", 2),
+    Metric("takeoff_rise_time_s", "takeoff rise time to 95 % (s)"),
+    Metric("takeoff_overshoot_pct", "takeoff overshoot (%)"),
+    Metric("takeoff_settling_time_2pct_s", "takeoff settling time ±2 % (s)"),
+    Metric("takeoff_settling_time_5pct_s", "takeoff settling time ±5 % (s)"),
+    Metric("cross_track_straight_rmse_m", "cross-track RMSE, straight legs (m)"),
+    Metric("cross_track_straight_max_m", "cross-track max, straight legs (m)"),
+    Metric("cross_track_full_rmse_m", "cross-track RMSE, full path (m)"),
+    Metric("cross_track_full_max_m", "cross-track max, full path (m)"),
+    Metric("alt_legs_rmse_m", "altitude RMSE on the legs (m)"),
+    Metric("tilt_rate_straight_rms_dps", "roll/pitch rate RMS, straight legs (°/s)"),
+    Metric("ekf_pos_rmse_m", "EKF position error RMSE (m)"),
+    Metric("ekf_pos_horizontal_rmse_m", "EKF horizontal position error RMSE (m)"),
+    Metric("ekf_pos_vertical_rmse_m", "EKF vertical position error RMSE (m)"),
+    Metric("ekf_att_rmse_deg", "EKF attitude error RMSE (°)"),
+    Metric("est_cross_track_straight_rmse_m", "cross-track RMSE, straight legs, on the estimate (m)"),
+    Metric("est_cross_track_straight_max_m", "cross-track max, straight legs, on the estimate (m)"),
+    Metric("est_ref_lateral_straight_rmse_m", "estimate − reference across the leg, RMSE, straight legs (m)"),
+    Metric("est_ref_lateral_straight_max_m", "estimate − reference across the leg, max, straight legs (m)"),
+    Metric("est_alt_legs_rmse_m", "altitude RMSE on the legs, on the estimate (m)"),
+    Metric("est_takeoff_rise_time_s", "takeoff rise time to 95 %, on the estimate (s)"),
+    Metric("est_takeoff_overshoot_pct", "takeoff overshoot, on the estimate (%)"),
+    Metric("est_takeoff_settling_time_2pct_s", "takeoff settling time ±2 %, on the estimate (s)"),
+    Metric("est_takeoff_settling_time_5pct_s", "takeoff settling time ±5 %, on the estimate (s)"),
+    Metric("mpc_solve_failures", "MPC solve failures (QPs not solved, total)", 0),
+    Metric("mpc_fallbacks", "MPC fallbacks to the PID (steps, total)", 0),
+)
+"""Every key :func:`flight_metrics` writes, in report order."""
 
 
 def square_corners_ne(side_m: float) -> np.ndarray:
@@ -68,6 +113,12 @@ def rms(values: np.ndarray) -> float | None:
     """Root mean square of the finite values; None if there are none."""
     v = values[np.isfinite(values)]
     return float(np.sqrt(np.mean(v * v))) if v.size else None
+
+
+def last_count(values: np.ndarray) -> int | None:
+    """The last finite value as an integer; None if there is none."""
+    v = values[np.isfinite(values)]
+    return int(v[-1]) if v.size else None
 
 
 def peak(values: np.ndarray) -> float | None:
@@ -269,6 +320,8 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
         "est_takeoff_overshoot_pct": est_step.overshoot_pct,
         "est_takeoff_settling_time_2pct_s": est_step.settling_time_2pct_s,
         "est_takeoff_settling_time_5pct_s": est_step.settling_time_5pct_s,
+        "mpc_solve_failures": last_count(log["mpc_solve_failures"]),
+        "mpc_fallbacks": last_count(log["mpc_fallbacks"]),
     }
 
 

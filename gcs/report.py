@@ -12,26 +12,12 @@ from pathlib import Path
 from typing import Any
 
 from gcs.csvlog import read_flight_csv
+from gcs.metrics import METRICS
 from gcs.plots import FIGURES, Run, write_figures
 from gcs.summary import read_summary
 
 RISE_CLAIM_S = 4.0
 SETTLE_CLAIM_S = 5.0
-METRIC_ROWS: tuple[tuple[str, str], ...] = (
-    ("takeoff_rise_time_s", "takeoff rise time to 95 % (s)"),
-    ("takeoff_overshoot_pct", "takeoff overshoot (%)"),
-    ("takeoff_settling_time_2pct_s", "takeoff settling time ±2 % (s)"),
-    ("takeoff_settling_time_5pct_s", "takeoff settling time ±5 % (s)"),
-    ("cross_track_straight_rmse_m", "cross-track RMSE, straight legs (m)"),
-    ("cross_track_straight_max_m", "cross-track max, straight legs (m)"),
-    ("cross_track_full_rmse_m", "cross-track RMSE, full path (m)"),
-    ("cross_track_full_max_m", "cross-track max, full path (m)"),
-    ("alt_legs_rmse_m", "altitude RMSE on the legs (m)"),
-    ("ekf_pos_rmse_m", "EKF position error RMSE (m)"),
-    ("ekf_att_rmse_deg", "EKF attitude error RMSE (°)"),
-    ("est_cross_track_straight_rmse_m", "cross-track RMSE, straight legs, on the estimate (m)"),
-    ("est_cross_track_straight_max_m", "cross-track max, straight legs, on the estimate (m)"),
-)
 
 
 class ReportError(ValueError):
@@ -116,6 +102,15 @@ def _compare(mpc: RunRecord | None, pid: RunRecord | None, key: str) -> str:
     return f"holds ({a / b:.0%} of PID)" if a < b else f"does not hold ({a / b:.0%} of PID)"
 
 
+def metric_rows(records: Sequence[RunRecord]) -> list[list[str]]:
+    """Rows ``label | per-run value`` of every metric in :data:`gcs.metrics.METRICS`, then any other key
+    a summary holds (written by another version), named by its key."""
+    known = {m.key for m in METRICS}
+    others = sorted({key for r in records for key in r.metrics} - known)
+    rows = [[m.label, *(_number(r.metrics.get(m.key), m.digits) for r in records)] for m in METRICS]
+    return rows + [[f"`{key}`", *(_number(r.metrics.get(key), 3) for r in records)] for key in others]
+
+
 def markdown(records: Sequence[RunRecord], figures: Sequence[str]) -> str:
     """The text of ``report.md``."""
     labels = [r.label for r in records]
@@ -132,8 +127,7 @@ def markdown(records: Sequence[RunRecord], figures: Sequence[str]) -> str:
     header = ["run", "folder", "result", "seed", "square", "sim time (s)", "wall time (s)"]
     lines += _table(header, run_rows)
     lines += ["", "## Metrics (on truth unless marked)", ""]
-    metric_rows = [[label, *(_number(r.metrics.get(key), 3) for r in records)] for key, label in METRIC_ROWS]
-    lines += _table(["metric", *labels], metric_rows)
+    lines += _table(["metric", *labels], metric_rows(records))
     lines += ["", "## The paper's claims", ""]
     lines += _table(["claim", *labels, "verdict"], claims(records))
     lines += ["", "## Figures", ""]

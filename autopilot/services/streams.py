@@ -1,8 +1,9 @@
 """Telemetry streams on simulated time, and the commands that change them.
 
-A :class:`StreamScheduler` holds, per MAVLink message id, a builder (returns the message, or None when
-there is nothing to say yet) and a rate on simulated time. ``tick(now_us)`` broadcasts every message
-that is due, together (one datagram per link). It answers, through a :class:`CommandServer`:
+A :class:`StreamScheduler` holds, per MAVLink message id, a builder (returns the message, a list of
+messages of that id, e.g. one NAMED_VALUE_INT per name, or None when there is nothing to say yet) and a
+rate on simulated time. ``tick(now_us)`` broadcasts every message that is due, together (one datagram
+per link). It answers, through a :class:`CommandServer`:
 
 - MAV_CMD_SET_MESSAGE_INTERVAL (511): param1 message id, param2 interval µs (-1 off, 0 default rate);
   a rate above ``max_rate_hz`` is capped. The rate applies to every link.
@@ -27,7 +28,7 @@ from autopilot.services.links import LinkSet
 from flightkit.simclock import USEC_PER_S, RateSchedule
 from flightkit.transport import MavlinkUdp, mavlink
 
-MessageBuilder = Callable[[], mavlink.MAVLink_message | None]
+MessageBuilder = Callable[[], mavlink.MAVLink_message | list[mavlink.MAVLink_message] | None]
 
 
 @dataclass
@@ -70,7 +71,10 @@ class StreamScheduler:
             for stream in self._streams.values():
                 if stream.schedule.due(now_us):
                     msg = stream.builder()
-                    if msg is not None:
+                    if isinstance(msg, list):
+                        for each in msg:
+                            self._links.send(each)
+                    elif msg is not None:
                         self._links.send(msg)
         self._next_due_us = min(stream.schedule.next_us for stream in self._streams.values())
 
@@ -97,14 +101,16 @@ class StreamScheduler:
         stream = self._streams.get(msg_id)
         if stream is None:
             return CommandResult.denied()
-        msg = stream.builder()
-        if msg is None:
+        built = stream.builder()
+        msgs = built if isinstance(built, list) else [] if built is None else [built]
+        if not msgs:
             return CommandResult.temporarily_rejected()
         loop = asyncio.get_running_loop()
-        if link is None:
-            loop.call_soon(self._links.send, msg)
-        else:
-            loop.call_soon(self._links.reply, link, msg)
+        for each in msgs:
+            if link is None:
+                loop.call_soon(self._links.send, each)
+            else:
+                loop.call_soon(self._links.reply, link, each)
         return CommandResult.accepted()
 
     def register_commands(self, commands: CommandServer) -> None:

@@ -120,6 +120,15 @@ def test_fly_square_meets_the_tracking_and_takeoff_targets(
     assert m["alt_legs_rmse_m"] < 0.5 and m["ekf_pos_rmse_m"] < 1.0 and m["ekf_att_rmse_deg"] < 5.0
 
 
+@pytest.mark.parametrize("controller", ["mpc", "pid"])
+def test_the_mpc_never_failed_nor_fell_back_to_the_pid(
+    flights: dict[str, tuple[int, Path]], controller: str
+) -> None:
+    # the autopilot's NAMED_VALUE_INT MPC_FAIL / MPC_FALLBK, as the ground station last heard them
+    m = json.loads((flights[controller][1] / "summary.json").read_text())["metrics"]
+    assert (m["mpc_solve_failures"], m["mpc_fallbacks"]) == (0, 0)
+
+
 def test_report_compares_the_two_flights(flights: dict[str, tuple[int, Path]], tmp_path: Path) -> None:
     from gcs.cli import main
 

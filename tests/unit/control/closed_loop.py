@@ -1,10 +1,14 @@
-"""A small closed-loop test harness for the controllers (no sitl/, no sockets).
+"""The small closed-loop models for the controllers (no sitl/, no sockets). Their one home: the
+controller benchmark (:mod:`bench.flight_model`, a 6-DOF square flight) builds on the same reference
+horizon and trace; nothing in the product packages imports this.
 
 ``PointMassQuad``: translational point mass whose body z axis follows the attitude setpoint with a
 first-order lag (the attitude loop) and whose thrust follows with a motor lag; optional linear drag,
 a constant external force and a mass different from the controllers' nominal one. ``fly_position``
 runs a position controller on it at 50 Hz with the plant at 250 Hz. ``RotationalPlant`` is the
-rotational rigid body with motors, for the attitude + rate + allocation loop.
+rotational rigid body with motors, for the attitude + rate + allocation loop. ``RefFn`` / ``horizon``
+turn a reference trajectory into the controllers' ``ReferenceHorizon``; ``Trace`` is a 50 Hz record
+of a closed-loop run.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import numpy as np
 from autopilot.control import PositionController, wrench_from_commands
 from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHorizon
 from flightkit.airframe import Airframe, load_airframe
-from flightkit.frames import GRAVITY_MPS2, quat_from_rotmat, quat_to_rotmat
+from flightkit.frames import GRAVITY_MPS2, quat_from_rotmat, quat_multiply, quat_to_rotmat
 
 PLANT_DT_S = 0.004
 STEPS_PER_CONTROL = 5  # 250 Hz plant, 50 Hz position controller
@@ -99,18 +103,20 @@ def straight_leg(
     return ref
 
 
-def horizon(ref: RefFn, time_us: int, rows: int = 21, yaw_rad: float = 0.0) -> ReferenceHorizon:
-    """Sample ``ref`` at rows spaced 0.05 s from ``time_us``."""
+def horizon(
+    ref: RefFn, time_us: int, rows: int = 21, yaw_rad: float = 0.0, dt_s: float = REF_DT_S
+) -> ReferenceHorizon:
+    """Sample ``ref`` at ``rows`` instants spaced ``dt_s`` from ``time_us``, at a constant heading."""
     t0 = time_us * 1e-6
     pos, vel, acc = (np.empty((rows, 3)) for _ in range(3))
     for k in range(rows):
-        pos[k], vel[k], acc[k] = ref(t0 + k * REF_DT_S)
-    return ReferenceHorizon(time_us, REF_DT_S, pos, vel, acc, np.full(rows, yaw_rad))
+        pos[k], vel[k], acc[k] = ref(t0 + k * dt_s)
+    return ReferenceHorizon(time_us, dt_s, pos, vel, acc, np.full(rows, yaw_rad))
 
 
 @dataclass
 class Trace:
-    """50 Hz samples of a closed-loop run."""
+    """50 Hz samples of a closed-loop run (NED; the setpoint the controller gave at each sample)."""
 
     t_s: list[float] = field(default_factory=list)
     pos: list[np.ndarray] = field(default_factory=list)
@@ -166,17 +172,7 @@ class RotationalPlant:
         w = self.rates
         self.rates = w + (np.array([tx, ty, tz]) - np.cross(w, self._j * w)) / self._j * dt_s
         half = 0.5 * self.rates * dt_s
-        dq = np.array([1.0, *half])
-        w0, x0, y0, z0 = self.quat
-        dw, dx, dy, dz = dq
-        q = np.array(
-            [
-                w0 * dw - x0 * dx - y0 * dy - z0 * dz,
-                w0 * dx + x0 * dw + y0 * dz - z0 * dy,
-                w0 * dy - x0 * dz + y0 * dw + z0 * dx,
-                w0 * dz + x0 * dy - y0 * dx + z0 * dw,
-            ]
-        )
+        q = quat_multiply(self.quat, np.array([1.0, *half]))
         self.quat = q / np.linalg.norm(q)
 
     def state(self, time_us: int) -> EstimatedState:

@@ -99,6 +99,9 @@ def flight_messages(
     last_seq = -1
     for i, ti in enumerate(t):
         ms = round(ti * 1000)
+        if i % 50 == 0:  # 1 Hz MPC counters: one fallback every 10 s, no solve failure
+            emit(mavlink.MAVLink_named_value_int_message(ms, b"MPC_FAIL", 0))
+            emit(mavlink.MAVLink_named_value_int_message(ms, b"MPC_FALLBK", i // 500))
         if i % 50 == 0 or seq[i] != last_seq:
             mode = 4 << 16 | 4 << 24 if armed[i] else 4 << 16 | 3 << 24
             base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

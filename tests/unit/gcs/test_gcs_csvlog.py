@@ -95,3 +95,22 @@ def test_each_row_carries_the_sample_time_of_the_values_it_holds(tmp_path: Path)
     # and each message counts once, at its own time
     rows, times = log.sample_rows("est_pos_time_s")
     assert times == pytest.approx([0.12]) and list(log["est_n_m"][rows]) == [1.0]
+
+
+def test_mpc_counters_hold_their_latest_value_and_other_named_values_are_ignored(tmp_path: Path) -> None:
+    # GIVEN the MPC counters at 1 and 2 s, and another NAMED_VALUE_INT
+    msgs = [received(heartbeat(False))]
+    msgs += [received(mavlink.MAVLink_local_position_ned_message(ms, 0, 0, 0, 0, 0, 0)) for ms in (0, 500)]
+    for ms, fails, fallbacks in ((1000, 0, 2), (2000, 1, 5)):
+        msgs.append(received(mavlink.MAVLink_named_value_int_message(ms, b"MPC_FAIL", fails)))
+        msgs.append(received(mavlink.MAVLink_named_value_int_message(ms, b"MPC_FALLBK", fallbacks)))
+    msgs.append(received(mavlink.MAVLink_named_value_int_message(2500, b"OTHER", 99)))
+    msgs.append(received(mavlink.MAVLink_local_position_ned_message(3000, 0, 0, 0, 0, 0, 0)))
+    # WHEN they are logged
+    write(tmp_path / "t.csv", msgs)
+    log = read_flight_csv(tmp_path / "t.csv")
+    # THEN the columns are NaN until the first report, then hold the latest totals
+    at = {t: int(np.argmin(np.abs(log.time_s - t))) for t in (0.5, 1.5, 2.95)}
+    assert np.isnan(log["mpc_solve_failures"][at[0.5]]) and np.isnan(log["mpc_fallbacks"][at[0.5]])
+    assert (log["mpc_solve_failures"][at[1.5]], log["mpc_fallbacks"][at[1.5]]) == (0, 2)
+    assert (log["mpc_solve_failures"][at[2.95]], log["mpc_fallbacks"][at[2.95]]) == (1, 5)

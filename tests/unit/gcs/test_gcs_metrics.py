@@ -237,3 +237,16 @@ def test_takeoff_and_altitude_are_also_measured_on_the_estimate() -> None:
     assert m["alt_legs_rmse_m"] == pytest.approx(0.0, abs=1e-9)
     assert m["est_alt_legs_rmse_m"] == pytest.approx(0.1, abs=1e-9)
     assert m["ekf_pos_vertical_rmse_m"] is not None
+
+
+def test_mpc_counters_are_the_last_totals_received_and_none_without_any() -> None:
+    # GIVEN totals that grew during the flight (NaN before the first report)
+    fallbacks = np.array([np.nan, 0.0, 0.0, 3.0, 3.0, 7.0, 7.0])
+    log = flight_log(7, time_s=np.arange(7) * 0.05, mpc_solve_failures=1.0, mpc_fallbacks=fallbacks)
+    # THEN the metrics are the last values, as integers
+    m = flight_metrics(log, SIDE_M, ALT_M)
+    assert (m["mpc_solve_failures"], m["mpc_fallbacks"]) == (1, 7)
+    assert isinstance(m["mpc_fallbacks"], int)
+    # and a log that never received them has none
+    m = flight_metrics(flight_log(7, time_s=np.arange(7) * 0.05), SIDE_M, ALT_M)
+    assert m["mpc_solve_failures"] is None and m["mpc_fallbacks"] is None

@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from gcs.cli import main
-from gcs.csvlog import read_flight_csv
+from gcs.csvlog import COLUMNS, TEXT_COLUMNS, FlightLog, read_flight_csv
+from gcs.metrics import METRICS, flight_metrics
 from gcs.plots import FIGURES, Run, write_figures
 from gcs.report import load_runs, markdown
-from gcs.summary import read_summary
+from gcs.summary import read_summary, write_summary
 from tests.unit.gcs.gcs_synthetic import write_run
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -75,3 +78,39 @@ def test_report_on_a_folder_that_is_not_a_run_is_a_usage_error(
     assert main(["report", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no summary.json (not a fly-square run folder)" in err
+
+
+def test_every_metric_flight_metrics_writes_has_one_row_in_the_report_table() -> None:
+    empty = FlightLog({c: np.full(0, "") if c in TEXT_COLUMNS else np.zeros(0) for c in COLUMNS})
+    written = list(flight_metrics(empty, 10.0, 5.0))
+    tabled = [m.key for m in METRICS]
+    assert sorted(tabled) == sorted(written), "a metric without a row in gcs.metrics.METRICS (or a stale row)"
+    assert len({m.label for m in METRICS}) == len(METRICS)
+
+
+def test_the_report_shows_every_metric_of_each_run(runs: tuple[Path, Path]) -> None:
+    records = load_runs(list(runs))
+    text = markdown(records, [])
+    for metric in METRICS:
+        row = next((line for line in text.splitlines() if line.startswith(f"| {metric.label} |")), None)
+        assert row is not None, metric.key
+        cells = row.strip("|").split("|")[1:]
+        for record, cell in zip(records, cells, strict=True):
+            value = record.metrics[metric.key]
+            assert cell.strip() == ("–" if value is None else f"{value:.{metric.digits}f}"), metric.key
+    fallbacks = next(line for line in text.splitlines() if line.startswith("| MPC fallbacks"))
+    assert fallbacks == "| MPC fallbacks to the PID (steps, total) | 3 | 3 |"  # one every 10 s of ~37 s
+
+
+def test_a_metric_the_table_does_not_know_is_still_shown_by_its_key(
+    runs: tuple[Path, Path], tmp_path: Path
+) -> None:
+    # GIVEN a run whose summary (from another version) has a metric this one does not define
+    folder = tmp_path / "other"
+    shutil.copytree(runs[0], folder)
+    summary = read_summary(folder / "summary.json")
+    summary["metrics"]["future_metric_m"] = 1.23456
+    write_summary(folder / "summary.json", summary)
+    # THEN the report shows it under its key, blank for the runs without it
+    text = markdown(load_runs([folder, runs[1]]), [])
+    assert "| `future_metric_m` | 1.235 | – |" in text
