@@ -18,7 +18,7 @@ from flightkit.addresses import AddressError, parse_link
 from flightkit.cli import OneLineArgumentParser, setup_logging
 from gcs import actions
 from gcs.client import DEFAULT_URL, GcsError, Vehicle
-from gcs.fly_square import CTRL_TYPES, EXIT_INTERRUPTED, SquareOptions, fly_and_log
+from gcs.fly_square import CTRL_TYPES, DEFAULT_START_AT_S, EXIT_INTERRUPTED, SquareOptions, fly_and_log
 from gcs.progress import Progress
 from gcs.report import ReportError, write_report
 from gcs.wpl import WplError, read_wpl
@@ -54,6 +54,14 @@ def positive(text: str) -> float:
     return value
 
 
+def non_negative(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    value = finite(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
 def build_parser() -> OneLineArgumentParser:
     """The parser of every sub-command."""
     parser = OneLineArgumentParser(prog=PROG, description="Ground station for the MAVLink SITL quadrotor.")
@@ -76,6 +84,11 @@ def build_parser() -> OneLineArgumentParser:
     fly.add_argument("--out", type=Path, help="output folder (runs/<time>)")
     fly.add_argument("--timeout", type=positive, default=300.0, help="wall-clock limit of the flight, s")
     fly.add_argument("--seed", type=int, help="the plant's seed, recorded in summary.json")
+    fly.add_argument(
+        "--start-at", type=non_negative, default=DEFAULT_START_AT_S,
+        help=f"start the mission at this vehicle time, s since its boot ({DEFAULT_START_AT_S:g}; "
+        "a fixed instant makes one seed one flight; 0 = as soon as ready)",
+    )
 
     status = command("status", "show the vehicle's state")
     status.add_argument("--watch", action="store_true", help="keep one line updated until Ctrl-C")
@@ -166,7 +179,7 @@ async def _run_connected(args: argparse.Namespace, action: Callable[[Vehicle], A
 def _fly_square(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
     flight = (args.side, args.alt, args.speed, args.controller)
-    opts = SquareOptions(args.connect, *flight, out, args.timeout, args.seed)
+    opts = SquareOptions(args.connect, *flight, out, args.timeout, args.seed, start_at_s=args.start_at)
     outcome = asyncio.run(fly_and_log(opts, Progress()))
     if outcome.status != EXIT_OK:
         print(f"{PROG} fly-square: error: {outcome.message}", file=sys.stderr)

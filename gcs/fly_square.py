@@ -34,9 +34,15 @@ from gcs.tlog import TlogWriter
 CTRL_TYPES = {"pid": 0, "mpc": 1}
 HOME_REQUEST_AFTER_S = 3.0
 LANDED_WAIT_S = 3.0
+LATE_START_S = 0.2  # started this much after --start-at: the flight is not the seed's flight
+ARM_LEAD_S = 0.5  # arm this long (vehicle time) before the start, so the motors are at idle by then
 LANDED_LOG_S = 0.5  # simulated time still logged after the disarm, so the logs end disarmed on the ground
 MONITOR_TYPES = ("HEARTBEAT", "MISSION_CURRENT", "MISSION_ITEM_REACHED", "EXTENDED_SYS_STATE", "STATUSTEXT")
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+DEFAULT_START_AT_S = 20.0
+"""Vehicle time (s since its boot, simulated) at which the mission starts, so one seed flies one flight."""
+CLOCK_TYPES = ("ATTITUDE", "LOCAL_POSITION_NED", "HIL_STATE_QUATERNION")
+"""Streams whose stamps give the vehicle's clock (ms since boot, or µs for the relayed truth)."""
 
 
 @dataclass(frozen=True)
@@ -52,6 +58,7 @@ class SquareOptions:
     timeout_s: float
     seed: int | None = None
     link_timeout_s: float = 5.0
+    start_at_s: float = DEFAULT_START_AT_S
 
 
 async def _wait_home(vehicle: Vehicle) -> Home:
@@ -92,6 +99,21 @@ async def _choose_controller(vehicle: Vehicle, controller: str | None) -> str:
     return names.get(int(param.value), f"CTRL_TYPE={param.value:g}")
 
 
+def _vehicle_time_s(msg: mavlink.MAVLink_message) -> float:
+    """The vehicle's clock (s since boot) of a message of CLOCK_TYPES."""
+    if msg.get_type() == "HIL_STATE_QUATERNION":
+        return msg.time_usec / 1e6
+    return msg.time_boot_ms / 1e3
+
+
+async def _wait_vehicle_time(vehicle: Vehicle, start_at_s: float) -> float:
+    """Until the vehicle's clock reaches ``start_at_s``; returns the vehicle time last heard (s)."""
+    with vehicle.connection.subscribe(*CLOCK_TYPES) as inbox:
+        while (now_s := _vehicle_time_s(await inbox.get(None))) < start_at_s:
+            pass
+    return now_s
+
+
 async def _log_landed(vehicle: Vehicle) -> None:
     """Keep logging for LANDED_LOG_S of simulated time (relayed truth), at most LANDED_WAIT_S wall."""
     with vehicle.connection.subscribe("HIL_STATE_QUATERNION") as inbox:
@@ -102,12 +124,25 @@ async def _log_landed(vehicle: Vehicle) -> None:
                     pass
 
 
-async def _follow(vehicle: Vehicle, monitor: FlightMonitor, progress: Progress) -> None:
-    """Arm, start, and show progress until the vehicle is disarmed on the ground with the mission done."""
+async def _follow(
+    vehicle: Vehicle, monitor: FlightMonitor, progress: Progress, start_at_s: float, record: dict[str, Any]
+) -> None:
+    """Arm, start the mission at ``start_at_s`` of vehicle time, and show progress until the vehicle is
+    disarmed on the ground with the mission done."""
     connection = vehicle.connection
     with connection.subscribe(*MONITOR_TYPES) as inbox:
+        monitor.stage = f"waiting for vehicle time {start_at_s - ARM_LEAD_S:g} s"
+        await _wait_vehicle_time(vehicle, start_at_s - ARM_LEAD_S)
         monitor.stage = "arming"
         await vehicle.commands.arm()
+        monitor.stage = f"waiting for vehicle time {start_at_s:g} s"
+        now_s = await _wait_vehicle_time(vehicle, start_at_s)
+        record["start_vehicle_time_s"] = now_s
+        if now_s - start_at_s > LATE_START_S:
+            progress.note(
+                f"starting at vehicle time {now_s:.2f} s, {now_s - start_at_s:.2f} s after --start-at "
+                f"{start_at_s:g} s: the same seed will not repeat this flight (raise --start-at)"
+            )
         monitor.stage = "starting the mission"
         await vehicle.commands.start_mission(0, monitor.last_seq)
         monitor.stage = "flying the mission"
@@ -161,7 +196,7 @@ async def fly(
         f"mission of {len(monitor.items)} items uploaded and verified, controller {record['controller']}, "
         f"home {home.lat_deg:.6f}, {home.lon_deg:.6f}"
     )
-    await _follow(vehicle, monitor, progress)
+    await _follow(vehicle, monitor, progress, opts.start_at_s, record)
     progress.note("mission complete: landed and disarmed")
 
 
@@ -251,6 +286,8 @@ def write_results(
         "exit_status": outcome.status,
         "controller": record["controller"],
         "seed": opts.seed,
+        "start_at_s": opts.start_at_s,
+        "start_vehicle_time_s": record.get("start_vehicle_time_s"),
         "square": {"side_m": opts.side_m, "alt_m": opts.alt_m, "speed_mps": opts.speed_mps},
         "connect": opts.connect,
         "timeout_s": opts.timeout_s,

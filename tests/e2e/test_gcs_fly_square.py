@@ -129,6 +129,25 @@ def test_the_mpc_never_failed_nor_fell_back_to_the_pid(
     assert (m["mpc_solve_failures"], m["mpc_fallbacks"]) == (0, 0)
 
 
+def test_the_same_seed_flies_the_same_flight(flights: dict[str, tuple[int, Path]], tmp_path: Path) -> None:
+    # GIVEN the MPC flight of seed 0; WHEN seed 0 is flown again on a fresh stack
+    async def again() -> int:
+        async with Stack(tmp_path / "stack", controller="mpc", seed=0) as stack:
+            return await stack.run_gcs(fly_square_args(tmp_path / "again", "mpc", "--seed", "0"))
+
+    assert asyncio.run(again()) == 0
+    runs = (flights["mpc"][1], tmp_path / "again")
+    first, second = (json.loads((run / "summary.json").read_text()) for run in runs)
+    # THEN both started at the same vehicle time and their figures agree (to one controller tick of start)
+    for summary in (first, second):
+        assert 20.0 <= summary["start_vehicle_time_s"] < 20.2
+    for key in (
+        "cross_track_straight_rmse_m", "est_cross_track_straight_rmse_m", "alt_legs_rmse_m",
+        "takeoff_rise_time_s", "takeoff_overshoot_pct", "ekf_pos_rmse_m",
+    ):
+        assert second["metrics"][key] == pytest.approx(first["metrics"][key], rel=0.02, abs=1e-3), key
+
+
 def test_report_compares_the_two_flights(flights: dict[str, tuple[int, Path]], tmp_path: Path) -> None:
     from gcs.cli import main
 

@@ -44,10 +44,12 @@ class VehiclePeer:
     refuse_item: tuple[int, int] | None = None  # (seq, MAV_MISSION_RESULT) to answer that item with
     deny: dict[int, tuple[int, str]] = field(default_factory=dict)  # command -> (MAV_RESULT, STATUSTEXT)
     received: list[mavlink.MAVLink_message] = field(default_factory=list)
+    received_at_s: list[float] = field(default_factory=list)  # the vehicle clock at each of ``received``
     sending_heartbeats: bool = True
     home: tuple[float, float, float] | None = None  # (lat°, lon°, alt m AMSL): also send HOME_POSITION
     prearm_ok: bool = True  # the SYS_STATUS pre-arm bit, sent along with HOME_POSITION
     silence_after: int | None = None  # stop heartbeats once this command has been acknowledged
+    boot_s: float = 60.0  # the vehicle clock (ATTITUDE.time_boot_ms): starts here, runs with the wall clock
 
     async def start(self) -> None:
         self.link = await MavlinkUdp.open(
@@ -76,7 +78,9 @@ class VehiclePeer:
                 )
                 if self.home is not None:
                     self._send_status()
+                self.link.mav.attitude_send(round(self.boot_s * 1e3), 0, 0, 0, 0, 0, 0)
             await asyncio.sleep(self.heartbeat_period_s)
+            self.boot_s = round(self.boot_s + self.heartbeat_period_s, 6)
 
     def _send_status(self) -> None:
         assert self.home is not None
@@ -91,6 +95,7 @@ class VehiclePeer:
     def _on_message(self, msg: mavlink.MAVLink_message) -> None:
         msg_type = msg.get_type()
         self.received.append(msg)
+        self.received_at_s.append(self.boot_s)
         if self.drop_first.get(msg_type, 0) > 0:
             self.drop_first[msg_type] -= 1
             return

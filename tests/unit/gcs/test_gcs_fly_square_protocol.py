@@ -29,14 +29,19 @@ HOME = (47.397742, 8.545594, 488.0)
 Flown = tuple[Outcome, VehiclePeer, str]
 
 
-def fly(out: Path, controller: str | None = "pid", timeout_s: float = 20.0, **peer: Any) -> Flown:
+def fly(
+    out: Path, controller: str | None = "pid", timeout_s: float = 20.0, start_at_s: float = 20.0, **peer: Any
+) -> Flown:
     """Run fly-square against a fresh peer (the GCS connects out to the peer's port)."""
 
     async def scenario() -> Flown:
         vehicle = VehiclePeer(LinkAddress("udpin", "127.0.0.1", 0), home=HOME, **peer)
         await vehicle.start()
         connect = f"udpout:127.0.0.1:{vehicle.link.local_port}"
-        opts = SquareOptions(connect, 10.0, 5.0, 2.0, controller, out, timeout_s, seed=7, link_timeout_s=0.5)
+        opts = SquareOptions(
+            connect, 10.0, 5.0, 2.0, controller, out, timeout_s, seed=7, link_timeout_s=0.5,
+            start_at_s=start_at_s,
+        )
         shown = io.StringIO()
         try:
             outcome = await fly_and_log(opts, Progress(shown, is_tty=False))
@@ -85,6 +90,24 @@ def test_link_lost_after_the_start_is_reported(tmp_path: Path) -> None:
     outcome, peer, _ = fly(tmp_path, controller=None, silence_after=mavlink.MAV_CMD_MISSION_START)
     assert outcome.message == "link lost: no heartbeat from system 1 for 0.5 s"
     assert not peer.of_type("PARAM_SET")  # no --controller: CTRL_TYPE only read
+
+
+def test_the_mission_starts_at_the_chosen_vehicle_time(tmp_path: Path) -> None:
+    # GIVEN a vehicle that has just booted (its clock at 0 s)
+    outcome, peer, _ = fly(tmp_path, start_at_s=1.0, boot_s=0.0, silence_after=mavlink.MAV_CMD_MISSION_START)
+    assert outcome.message == "link lost: no heartbeat from system 1 for 0.5 s"
+    # THEN it is armed half a second before and the mission started once its clock reads 1 s
+    at_s = {
+        msg.command: t_s
+        for msg, t_s in zip(peer.received, peer.received_at_s, strict=True)
+        if msg.get_type() == "COMMAND_LONG"
+    }
+    assert 0.5 <= at_s[mavlink.MAV_CMD_COMPONENT_ARM_DISARM] < 1.0
+    assert 1.0 <= at_s[mavlink.MAV_CMD_MISSION_START] < 1.2
+    # AND the summary says when the mission started
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["start_at_s"] == 1.0
+    assert 1.0 <= summary["start_vehicle_time_s"] < 1.2
 
 
 def test_timeout_names_what_was_awaited(tmp_path: Path) -> None:
