@@ -5,8 +5,10 @@ preview horizon looks across corners. An item with a position is reached when it
 and the estimate is inside the acceptance cylinder (param2 or NAV_ACC_RAD horizontally,
 NAV_MC_ALT_RAD vertically); everything after it waits at the corner while the vehicle is late, and
 starts the item's hold time after it was reached. NAV_LAND and NAV_RETURN_TO_LAUNCH end the mission
-when the land detector reports landed. A mission started on the ground whose first position item
-is not a takeoff climbs vertically to that item's altitude first (as PX4 does).
+when the land detector reports landed. A takeoff climbs vertically where the vehicle stands, then
+flies over the item's latitude/longitude (if given), so the next leg starts on the mission's line. A
+mission started on the ground whose first position item is not a takeoff climbs vertically to that
+item's altitude first (as PX4 does).
 """
 
 from __future__ import annotations
@@ -251,9 +253,10 @@ class MissionExecutor:
                 step.limits_after = limits
             elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
                 height_m = -item_position_ned(item, (0.0, 0.0, -c.takeoff_alt_m), self._home)[2]
-                target = (pos[0], pos[1], -height_m)
-                if climb_needed:
+                target = item_position_ned(item, pos, self._home)[:2] + (-height_m,)  # NaN lat/lon: here
+                if climb_needed:  # climb where it stands, then over the item's position (as PX4)
                     segments = maneuvers.takeoff(pos, height_m, t_s, limits)
+                    segments += maneuvers.goto(segments[-1].end_ned, target, segments[-1].end_s, limits)
                     climb_needed = False
                 else:
                     segments = maneuvers.goto(pos, target, t_s, limits)

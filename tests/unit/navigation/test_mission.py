@@ -103,6 +103,30 @@ def test_ground_start_without_takeoff_item_climbs_to_the_first_altitude_first(tr
     assert tracked.pos_ned_m == pytest.approx([10.0, 0.0, -8.0], abs=1e-4)
 
 
+def test_takeoff_climbs_where_the_vehicle_stands_then_flies_over_the_takeoff_item(
+    tracked: IdealVehicle,
+) -> None:
+    # GIVEN a vehicle standing 8 cm off the takeoff item's position (as the estimate at arming is)
+    c = tracked.commander
+    tracked.pos_ned_m = np.array([0.05, -0.06, 0.0])
+    first_row = len(tracked.log)
+    c.set_mission(square_mission())
+    tracked.run_for(0.1)
+    c.start_mission()
+    tracked.run_until(lambda: 0 in tracked.reached(), timeout_s=20.0)
+    path = np.array([p for _, p, _, _ in tracked.log[first_row:]])
+    # THEN it climbs vertically where it stands
+    climbing = -path[:, 2] < 5.0 - 1e-3
+    assert climbing.sum() > 50 and np.all(path[climbing, :2] == [0.05, -0.06])
+    # AND the takeoff is reached over the item's position, so leg 1 starts on the mission's line
+    _, pos, _ = tracked.reach_log[0]
+    assert pos == pytest.approx([0.0, 0.0, -5.0], abs=1e-4)
+    tracked.run_until(lambda: 1 in tracked.reached(), timeout_s=20.0)
+    (took_off_s, _, _), (corner_s, _, _) = tracked.reach_log[0], tracked.reach_log[1]
+    leg1 = np.array([p for t, p, _, _ in tracked.log if took_off_s < t < corner_s])
+    assert np.abs(leg1[:, 1]).max() < 1e-6  # east of the line north: none
+
+
 def test_after_the_last_item_the_vehicle_holds_position(tracked: IdealVehicle) -> None:
     c = tracked.commander
     c.set_mission([mission_item(0, TAKEOFF, (0, 0, -5.0)), mission_item(1, WP, (8.0, 4.0, -6.0))])
