@@ -130,7 +130,7 @@ class FlightCore:
         gps = self.last_gps
         gps_ok = gps is not None and gps.fix_type >= 3 and t - gps.time_us < SENSOR_TIMEOUT_US
         sensors_ok = t - self._last_baro_us < SENSOR_TIMEOUT_US and t - self._last_mag_us < SENSOR_TIMEOUT_US
-        return VehicleHealth(self.ekf.healthy, gps_ok, sensors_ok, self.gcs_link_ok)
+        return VehicleHealth(self.state.valid, gps_ok, sensors_ok, self.gcs_link_ok)  # valid = EKF healthy
 
     # -- the frame ----------------------------------------------------------------------------------
 

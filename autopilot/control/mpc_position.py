@@ -65,11 +65,11 @@ class MpcConfig:
     horizon: int = param("LMPC_HORIZON", 20, 5, 80, "", "Prediction horizon (steps)", is_int=True)
     dt_s: float = param("LMPC_DT_S", 0.05, 0.02, 0.2, "s", "Prediction step (the reference horizon spacing)")
     q_pos_xy: float = param(
-        "LMPC_Q_POS_XY", 40.0, 0.0, 5000.0, "1/m^2", "Weight on horizontal position error"
+        "LMPC_Q_POS_XY", 200.0, 0.0, 5000.0, "1/m^2", "Weight on horizontal position error"
     )
     q_pos_z: float = param("LMPC_Q_POS_Z", 40.0, 0.0, 1000.0, "1/m^2", "Weight on vertical position error")
     q_vel_xy: float = param(
-        "LMPC_Q_VEL_XY", 4.0, 0.0, 1000.0, "s^2/m^2", "Weight on horizontal velocity error"
+        "LMPC_Q_VEL_XY", 20.0, 0.0, 1000.0, "s^2/m^2", "Weight on horizontal velocity error"
     )
     q_vel_z: float = param("LMPC_Q_VEL_Z", 4.0, 0.0, 1000.0, "s^2/m^2", "Weight on vertical velocity error")
     r_du_xy: float = param(

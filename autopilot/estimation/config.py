@@ -74,6 +74,14 @@ class EkfConfig:
     align_time_s: float = param(
         "EKF_ALIGN_T", 0.5, 0.05, 10.0, "s", "Ground alignment window: accel and mag averaged this long"
     )
+    tau_pos_s: float = param(
+        "EKF_TAU_POS", 0.25, 0.0, 1.0, "s",
+        "Output predictor: time constant of a position correction entering the published state (0: at once)",
+    )
+    tau_vel_s: float = param(
+        "EKF_TAU_VEL", 0.25, 0.0, 1.0, "s",
+        "Output predictor: time constant of a velocity correction entering the published state (0: at once)",
+    )
     imu_timeout_s: float = param("EKF_IMU_TOUT", 0.1, 0.01, 5.0, "s", "IMU counts as timed out after this")
     sensor_timeout_s: float = param(
         "EKF_SENS_TOUT", 1.0, 0.1, 30.0, "s", "GPS, baro or mag counts as timed out after this"

@@ -5,7 +5,9 @@ filterpy's :class:`~filterpy.kalman.ExtendedKalmanFilter` holds the error state 
 update. The nominal state lives in :class:`.errorstate.NominalState` and is propagated by strapdown
 integration. δx is zero between updates: every update's δx is injected into the nominal state and
 reset to zero at once, so predicting δx is a no-op, and each update is handed the innovation formed
-against the nominal state (the prediction of a zero δx is zero).
+against the nominal state (the prediction of a zero δx is zero). What the vehicle flies on,
+:meth:`NavigationEkf.state`, takes each update's position and velocity correction in gradually
+(:mod:`.output_predictor`, as PX4's EKF2); resets reach it at once.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from autopilot.estimation.errorstate import (
 )
 from autopilot.estimation.health import USEC_PER_S, EkfHealth, SensorChannel, innovation_test_ratio
 from autopilot.estimation.measurements import heading_innovation
+from autopilot.estimation.output_predictor import OutputPredictor
 from autopilot.topics import BaroSample, EstimatedState, GpsSample, ImuSample, MagSample
 from flightkit.frames import quat_to_rotmat
 
@@ -78,6 +81,7 @@ class NavigationEkf:
         self._kf.x = np.zeros(N_ERROR)
         self._kf.F = np.eye(N_ERROR)
         self._nominal = NominalState()
+        self._output = OutputPredictor(cfg.tau_pos_s, cfg.tau_vel_s)
         self._aligner = GroundAligner(cfg)
         self._aligned = False
         self._gps_initialised = False
@@ -139,6 +143,7 @@ class NavigationEkf:
             self._try_align()
             return
         self._nominal.propagate(imu.gyro_frd_rps, imu.accel_frd_mps2, dt_s)
+        self._output.advance(dt_s)
         update_transition(self._kf.F, self._nominal, dt_s)
         if dt_s != self._q_dt_s:
             self._kf.Q = process_noise(self.config, dt_s)
@@ -249,12 +254,14 @@ class NavigationEkf:
     # outputs
 
     def state(self) -> EstimatedState:
-        """The current estimate (copies); ``valid`` when aligned and healthy."""
+        """The published estimate (new arrays): the filter's state with position and velocity through the
+        output predictor (EKF_TAU_POS / EKF_TAU_VEL); ``valid`` when aligned and healthy."""
         nom = self._nominal
+        out = self._output
         return EstimatedState(
             time_us=self._last_imu_us if self._last_imu_us is not None else 0,
-            pos_ned_m=nom.pos_ned_m.copy(),
-            vel_ned_mps=nom.vel_ned_mps.copy(),
+            pos_ned_m=nom.pos_ned_m + out.pos_offset_m,
+            vel_ned_mps=nom.vel_ned_mps + out.vel_offset_mps,
             quat_wxyz=nom.quat_wxyz.copy(),
             rates_frd_rps=nom.rates_frd_rps.copy(),
             accel_ned_mps2=nom.accel_ned_mps2.copy(),
@@ -365,6 +372,7 @@ class NavigationEkf:
         kf.update(innovation, _given, _given, R=r_mat, args=(h_mat,), hx_args=(self._zeros[len(innovation)],))
         dx = kf.x
         self._nominal.inject(dx)
+        self._output.absorb(dx[POS], dx[VEL])
         # global attitude error: δθ⁺ ≈ (I + ½[δθ̂]×) δθ − δθ̂
         hx, hy, hz = (0.5 * dx[ATT]).tolist()
         g_mat = np.array([[1.0, -hz, hy], [hz, 1.0, -hx], [-hy, hx, 1.0]])
