@@ -89,6 +89,7 @@ class Autopilot:
         self.missions.add_current_listener(self._on_store_current)
         self.commander.set_mission(list(self.missions.items))
         self.core.on_events = self._on_events
+        self.core.gcs_link_ok = self.gcs_link_ok
 
     def _on_store_current(self, seq: int) -> None:
         """A ground station set the current item (not the commander reporting its progress)."""
@@ -140,10 +141,13 @@ class Autopilot:
         return self.core.on_imu_frame(imu, baro, mag)
 
     def on_frame_answered(self, time_us: int) -> None:
-        """Link health for the next frame, and the telemetry streams due now."""
-        age_s = self.links.gcs_heartbeat_age_s()  # inf: no ground station yet, nothing to lose
-        self.core.gcs_link_ok = age_s == float("inf") or age_s < self.params.get("COM_DL_LOSS_T")
+        """The telemetry streams due now."""
         self.streams.tick(time_us)
+
+    def gcs_link_ok(self) -> bool:
+        """True until a ground station that was heard falls silent for COM_DL_LOSS_T (wall clock)."""
+        age_s = self.links.gcs_heartbeat_age_s()
+        return age_s == float("inf") or age_s < self.params.get("COM_DL_LOSS_T")
 
     def send_heartbeat(self) -> None:
         """HEARTBEAT: quadrotor, generic autopilot with PX4's custom-mode encoding."""

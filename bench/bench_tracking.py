@@ -196,8 +196,24 @@ def condition_stats(runs: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str
     return {c: {k: stats(records, k) for k in keys} for c, records in runs.items()}
 
 
-def verdicts(all_stats: dict[str, dict[str, dict[str, dict[str, Any]]]]) -> list[dict[str, Any]]:
-    """Issue #7's requirement per condition, and the paper's claims, as measured."""
+def paired_ratio(runs: dict[str, list[dict[str, Any]]], key: str) -> dict[str, float | int | None]:
+    """MPC/PID of ``key`` seed by seed (the flights of one seed are paired: same noise, same start
+    time), mean ± standard error over the seeds both flew."""
+    by_seed = {c: {r["seed"]: r["metrics"].get(key) for r in runs.get(c, []) if r["exit_code"] == 0}
+               for c in ("mpc", "pid")}
+    ratios = np.array([m / by_seed["pid"][s] for s, m in by_seed["mpc"].items()
+                       if m is not None and by_seed["pid"].get(s)], dtype=float)
+    if ratios.size == 0:
+        return {"mean": None, "se": None, "n": 0}
+    se = float(ratios.std(ddof=1) / math.sqrt(ratios.size)) if ratios.size > 1 else 0.0
+    return {"mean": float(ratios.mean()), "se": se, "n": int(ratios.size)}
+
+
+def verdicts(
+    all_stats: dict[str, dict[str, dict[str, dict[str, Any]]]],
+    runs: dict[str, dict[str, list[dict[str, Any]]]],
+) -> list[dict[str, Any]]:
+    """Issue #7's requirement per condition (on the means over seeds), with the paired ratio."""
     out = []
     for condition, by_ctrl in all_stats.items():
         if not {"mpc", "pid"} <= set(by_ctrl):
@@ -214,6 +230,7 @@ def verdicts(all_stats: dict[str, dict[str, dict[str, dict[str, Any]]]]) -> list
                 "mpc": mpc,
                 "pid": pid,
                 "reduction_pct": 100.0 * (1.0 - mpc / pid),
+                "paired_ratio": paired_ratio(runs[condition], REQUIREMENT_KEY),
                 "holds": mpc <= limit,
             }
         )
@@ -297,9 +314,11 @@ def print_summary(result: dict[str, Any]) -> None:
     print("\n== verdicts")
     for v in result["verdicts"]:
         state = "holds" if v["holds"] else "FAILS"
+        pr = v["paired_ratio"]
+        paired = f"; seed by seed MPC/PID {pr['mean']:.2f} ± {pr['se']:.2f}" if pr["mean"] is not None else ""
         print(
             f"  {v['condition']:<11} {v['claim']}: MPC {v['mpc']:.4f} m, PID {v['pid']:.4f} m "
-            f"({v['reduction_pct']:+.0f} % lower): {state}"
+            f"({v['reduction_pct']:+.0f} % lower{paired}): {state}"
         )
     for c in result["paper_claims"]:
         n = c["flights"]
@@ -401,7 +420,7 @@ def main(argv: list[str] | None = None) -> None:
         "conditions": {name: CONDITIONS[name] for name in runs},
         "wall_s": round(time.monotonic() - t0, 1),
         "stats": all_stats,
-        "verdicts": verdicts(all_stats),
+        "verdicts": verdicts(all_stats, runs),
         "paper_claims": paper_claims(runs),
         "runs": runs,
     }
