@@ -146,15 +146,13 @@ class FlightCore:
         """One 250 Hz frame; the motor commands and whether armed."""
         ekf = self.ekf
         ekf.predict(imu)
-        if self._pending_gps is not None:
-            ekf.fuse_gps(self._pending_gps)
-            self._pending_gps = None
+        gps, self._pending_gps = self._pending_gps, None
         if baro is not None:
             self._last_baro_us = baro.time_us
-            ekf.fuse_baro(baro)
         if mag is not None:
             self._last_mag_us = mag.time_us
-            ekf.fuse_mag(mag)
+        if gps is not None or baro is not None or mag is not None:
+            ekf.fuse(gps, baro, mag)
         self.state = state = ekf.state()
         t_us = imu.time_us
         if self._position_schedule.due(t_us):

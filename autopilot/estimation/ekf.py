@@ -3,16 +3,21 @@
 filterpy's :class:`~filterpy.kalman.ExtendedKalmanFilter` holds the error state δx (16, see
 :mod:`.errorstate`) and its covariance and does the covariance predict (F P Fᵀ + Q) and the Joseph-form
 update. The nominal state lives in :class:`.errorstate.NominalState` and is propagated by strapdown
-integration. δx is zero between updates: every update's δx is injected into the nominal state and
-reset to zero at once, so predicting δx is a no-op, and each update is handed the innovation formed
-against the nominal state (the prediction of a zero δx is zero). What the vehicle flies on,
-:meth:`NavigationEkf.state`, takes each update's position and velocity correction in gradually
-(:mod:`.output_predictor`, as PX4's EKF2); resets reach it at once.
+integration at every IMU sample; the covariance, as in PX4's EKF2, over accumulated IMU intervals of
+``COVARIANCE_PERIOD_S``, and always up to the present before a fusion. δx is zero between updates:
+every update's δx is injected into the nominal state and reset to zero at once, so predicting δx is
+a no-op, and each update is handed the innovation formed against the nominal state (the prediction
+of a zero δx is zero). All of a frame's samples that pass their gates go into one update
+(:meth:`NavigationEkf.fuse`): with independent noise this is the sequential updates' result,
+linearised once. What the vehicle flies on, :meth:`NavigationEkf.state`, takes each update's
+position and velocity correction in gradually (:mod:`.output_predictor`, as PX4's EKF2); resets reach
+it at once.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
@@ -27,12 +32,12 @@ from autopilot.estimation.errorstate import (
     N_ERROR,
     POS,
     VEL,
+    ImuInterval,
     NominalState,
     process_noise,
-    update_transition,
 )
 from autopilot.estimation.health import USEC_PER_S, EkfHealth, SensorChannel, innovation_test_ratio
-from autopilot.estimation.measurements import heading_innovation
+from autopilot.estimation.measurements import heading_innovation, heading_jacobian
 from autopilot.estimation.output_predictor import OutputPredictor
 from autopilot.topics import BaroSample, EstimatedState, GpsSample, ImuSample, MagSample
 from flightkit.frames import quat_to_rotmat
@@ -42,7 +47,22 @@ UNAIDED_POS_STD_M = 10.0
 UNAIDED_VEL_STD_MPS = 0.5
 """Velocity uncertainty from alignment (at rest) until the first GPS fix resets it."""
 
+COVARIANCE_PERIOD_S = 0.02
+"""The covariance is predicted once this much IMU time has accumulated (and before every fusion)."""
+
 _ATT_ACCEL_BIAS = np.r_[ATT, ACCEL_BIAS]
+_GPS_ROWS = range(0, 6)  # rows of the stacked measurement: GPS position, GPS velocity, baro, mag
+_BARO_ROW = 6
+_MAG_ROW = 7
+_N_ROWS = 8
+
+
+class FusionResult(NamedTuple):
+    """Which of one :meth:`NavigationEkf.fuse` call's samples were used (False for a sample not given)."""
+
+    gps: bool  # position and velocity both used (fused or taken as a reset)
+    baro: bool
+    mag: bool
 
 
 class _ErrorStateFilter(ExtendedKalmanFilter):
@@ -68,9 +88,10 @@ def _finite(*values: np.ndarray) -> bool:
 class NavigationEkf:
     """Position, velocity, attitude and IMU biases from IMU, GPS, barometer and magnetometer.
 
-    Call :meth:`predict` with every IMU sample and the ``fuse_*`` methods as the other sensors'
-    samples arrive (same simulated clock). The filter first aligns on the ground (the vehicle at
-    rest for ``EKF_ALIGN_T``), then resets position and velocity to the first 3D GPS fix.
+    Call :meth:`predict` with every IMU sample and :meth:`fuse` with the other sensors' samples that
+    arrived with it (same simulated clock); ``fuse_gps``, ``fuse_baro`` and ``fuse_mag`` fuse one
+    each. The filter first aligns on the ground (the vehicle at rest for ``EKF_ALIGN_T``), then
+    resets position and velocity to the first 3D GPS fix.
     ``config`` is read at construction: changed parameters take effect in a new filter.
     """
 
@@ -88,7 +109,9 @@ class NavigationEkf:
         self._baro_offset_initialised = False
         self._last_imu_us: int | None = None
         self._now_us = 0
-        self._q_dt_s = -1.0
+        self._interval = ImuInterval()  # IMU steps not yet in the covariance
+        self._q_per_s = process_noise(cfg, 1.0)
+        self._kf.Q = np.zeros((N_ERROR, N_ERROR))
 
         self._gps_pos = SensorChannel()
         self._gps_vel = SensorChannel()
@@ -101,19 +124,26 @@ class NavigationEkf:
         self._pos_resets = 0
         self._vel_resets = 0
 
-        self._gps_h = np.zeros((6, N_ERROR))
-        self._gps_h[0:6, 0:6] = np.eye(6)
         self._gps_var = np.array(
             [cfg.gps_pos_noise_m**2] * 2 + [cfg.gps_alt_noise_m**2] + [cfg.gps_vel_noise_mps**2] * 3
         )
-        self._gps_r = np.diag(self._gps_var)
         self._gps_gates = (cfg.gps_pos_gate_sd,) * 3 + (cfg.gps_vel_gate_sd,) * 3
-        self._baro_h = np.zeros((1, N_ERROR))
-        self._baro_h[0, 2] = -1.0  # height = −z
-        self._baro_h[0, BARO_OFFSET] = 1.0
-        self._baro_r = np.array([[cfg.baro_noise_m**2]])
-        self._mag_h = np.zeros((1, N_ERROR))
-        self._zeros = {m: np.zeros(m) for m in (1, 3, 6)}
+        self._baro_var = cfg.baro_noise_m**2
+        self._mag_h_att = heading_jacobian(cfg.mag_declination_deg, cfg.mag_inclination_deg)
+        # the stacked measurement of one frame: Jacobian rows, innovations, variances; a fusion uses
+        # the rows listed in _rows
+        self._h_all = np.zeros((_N_ROWS, N_ERROR))
+        self._h_all[_GPS_ROWS, 0:6] = np.eye(6)
+        self._h_all[_BARO_ROW, 2] = -1.0  # height = −z
+        self._h_all[_BARO_ROW, BARO_OFFSET] = 1.0
+        self._h_all[_MAG_ROW, ATT] = self._mag_h_att
+        self._innov_all = np.zeros(_N_ROWS)
+        self._var_all = np.zeros(_N_ROWS)
+        self._var_all[_GPS_ROWS] = self._gps_var
+        self._var_all[_BARO_ROW] = self._baro_var
+        self._rows: list[int] = []
+        self._h_of_rows: dict[tuple[int, ...], np.ndarray] = {}
+        self._zeros = np.zeros(_N_ROWS)
 
     # ----------------------------------------------------------------------------------------------
     # inputs
@@ -142,13 +172,32 @@ class NavigationEkf:
             self._aligner.add_imu(imu, dt_s)
             self._try_align()
             return
-        self._nominal.propagate(imu.gyro_frd_rps, imu.accel_frd_mps2, dt_s)
+        nominal = self._nominal
+        nominal.propagate(imu.gyro_frd_rps, imu.accel_frd_mps2, dt_s)
         self._output.advance(dt_s)
-        update_transition(self._kf.F, self._nominal, dt_s)
-        if dt_s != self._q_dt_s:
-            self._kf.Q = process_noise(self.config, dt_s)
-            self._q_dt_s = dt_s
-        self._kf.predict()
+        interval = self._interval
+        interval.add(nominal, dt_s)
+        if interval.dt_s >= COVARIANCE_PERIOD_S * (1.0 - 1e-9):
+            self._predict_covariance()
+
+    def fuse(
+        self, gps: GpsSample | None = None, baro: BaroSample | None = None, mag: MagSample | None = None
+    ) -> FusionResult:
+        """Fuse the samples that arrived with the last IMU sample in one filter update.
+
+        Each is gated against the state and covariance before the update, as :meth:`fuse_gps`,
+        :meth:`fuse_baro` and :meth:`fuse_mag` describe; the rows that pass are fused together.
+        """
+        if self._interval.dt_s > 0.0 and (gps is not None or baro is not None or mag is not None):
+            self._predict_covariance()
+        rows = self._rows
+        rows.clear()
+        gps_ok = gps is not None and self._gate_gps(gps)
+        baro_ok = baro is not None and self._gate_baro(baro)
+        mag_ok = mag is not None and self._gate_mag(mag)
+        if rows:
+            self._fuse_rows()
+        return FusionResult(gps_ok, baro_ok, mag_ok)
 
     def fuse_gps(self, gps: GpsSample) -> bool:
         """Fuse a GPS fix (NED position and velocity); True if all of it passed its gates and was used.
@@ -157,6 +206,22 @@ class NavigationEkf:
         after alignment resets position and velocity; a part rejected while it has not been fused
         for ``EKF_NOAID_TOUT`` resets its states to the fix.
         """
+        return self.fuse(gps=gps).gps
+
+    def fuse_baro(self, baro: BaroSample) -> bool:
+        """Fuse a barometric altitude (AMSL) as height plus the estimated baro offset; True if fused.
+
+        The first sample after a height reset (alignment, GPS reset) re-references the offset to the
+        current height and is not fused.
+        """
+        return self.fuse(baro=baro).baro
+
+    def fuse_mag(self, mag: MagSample) -> bool:
+        """Fuse the tilt-compensated magnetic heading; True if fused (see :mod:`.measurements`)."""
+        return self.fuse(mag=mag).mag
+
+    def _gate_gps(self, gps: GpsSample) -> bool:
+        """Gate a fix (or reset to it) and list the rows that passed; True if all of it was used."""
         t = gps.time_us
         self._now_us = max(self._now_us, t)
         if gps.fix_type < 3 or not _finite(gps.pos_ned_m, gps.vel_ned_mps):
@@ -174,28 +239,29 @@ class NavigationEkf:
         nom = self._nominal
         p_mat = self._kf.P
         var = self._gps_var
-        innov = np.concatenate((gps.pos_ned_m - nom.pos_ned_m, gps.vel_ned_mps - nom.vel_ned_mps))
+        innov = self._innov_all
+        innov[0:3] = gps.pos_ned_m
+        innov[0:3] -= nom.pos_ned_m
+        innov[3:6] = gps.vel_ned_mps
+        innov[3:6] -= nom.vel_ned_mps
         gates = self._gps_gates
-        ratios = [innovation_test_ratio(innov[i], p_mat[i, i] + var[i], gates[i]) for i in range(6)]
+        ratios = [innovation_test_ratio(innov[i], p_mat[i, i] + var[i], gates[i]) for i in _GPS_ROWS]
         pos_ok = self._gps_pos.record(t, max(ratios[0:3]))
         vel_ok = self._gps_vel.record(t, max(ratios[3:6]))
-        rows = slice(0 if pos_ok else 3, 6 if vel_ok else 3)
-        if rows.start < rows.stop:
-            self._fuse(innov[rows], self._gps_h[rows], self._gps_r[rows, rows])
-        if not pos_ok and self._gps_pos.since_fused_s(t) > cfg.no_aid_timeout_s:
+        if pos_ok:
+            self._rows.extend((0, 1, 2))
+        elif self._gps_pos.since_fused_s(t) > cfg.no_aid_timeout_s:
             self._reset_position(gps)
             pos_ok = True
-        if not vel_ok and self._gps_vel.since_fused_s(t) > cfg.no_aid_timeout_s:
+        if vel_ok:
+            self._rows.extend((3, 4, 5))
+        elif self._gps_vel.since_fused_s(t) > cfg.no_aid_timeout_s:
             self._reset_velocity(gps)
             vel_ok = True
         return pos_ok and vel_ok
 
-    def fuse_baro(self, baro: BaroSample) -> bool:
-        """Fuse a barometric altitude (AMSL) as height plus the estimated baro offset; True if fused.
-
-        The first sample after a height reset (alignment, GPS reset) re-references the offset to the
-        current height and is not fused.
-        """
+    def _gate_baro(self, baro: BaroSample) -> bool:
+        """Gate a baro sample (or re-reference the offset) and list its row if it passed."""
         t = baro.time_us
         self._now_us = max(self._now_us, t)
         alt_m = float(baro.pressure_alt_m)
@@ -206,7 +272,7 @@ class NavigationEkf:
             return False
         nom = self._nominal
         p_mat = self._kf.P
-        var = self._baro_r[0, 0]
+        var = self._baro_var
         if not self._baro_offset_initialised:
             # o = alt + z  ⇒  δo = δz − n: the offset inherits the height's covariance plus the noise
             nom.baro_offset_m = alt_m + float(nom.pos_ned_m[2])
@@ -219,11 +285,12 @@ class NavigationEkf:
         s = p_mat[2, 2] + p_mat[BARO_OFFSET, BARO_OFFSET] - 2.0 * p_mat[2, BARO_OFFSET] + var
         if not self._baro.record(t, innovation_test_ratio(innov, s, self.config.baro_gate_sd)):
             return False
-        self._fuse(np.array([innov]), self._baro_h, self._baro_r)
+        self._innov_all[_BARO_ROW] = innov
+        self._rows.append(_BARO_ROW)
         return True
 
-    def fuse_mag(self, mag: MagSample) -> bool:
-        """Fuse the tilt-compensated magnetic heading; True if fused (see :mod:`.measurements`)."""
+    def _gate_mag(self, mag: MagSample) -> bool:
+        """Gate a mag heading (or feed the alignment) and list its row if it passed."""
         t = mag.time_us
         self._now_us = max(self._now_us, t)
         if not _finite(mag.field_frd_gauss):
@@ -243,11 +310,13 @@ class NavigationEkf:
         )
         if hi is None:
             return False
-        s = float(hi.h_att @ self._kf.P[ATT, ATT] @ hi.h_att) + hi.var_rad2
+        p_att = self._kf.P[ATT, ATT]
+        s = float(hi.h_att @ p_att @ hi.h_att) + hi.var_rad2
         if not self._mag.record(t, innovation_test_ratio(hi.innovation_rad, s, cfg.heading_gate_sd)):
             return False
-        self._mag_h[0, ATT] = hi.h_att
-        self._fuse(np.array([hi.innovation_rad]), self._mag_h, np.array([[hi.var_rad2]]))
+        self._innov_all[_MAG_ROW] = hi.innovation_rad
+        self._var_all[_MAG_ROW] = hi.var_rad2
+        self._rows.append(_MAG_ROW)
         return True
 
     # ----------------------------------------------------------------------------------------------
@@ -309,13 +378,12 @@ class NavigationEkf:
         attitude_valid = self._aligned and not imu_timed_out and finite
         position_valid = attitude_valid and self._gps_pos.since_fused_s(now) <= cfg.no_aid_timeout_s
         velocity_valid = attitude_valid and self._gps_vel.since_fused_s(now) <= cfg.no_aid_timeout_s
-        tout, fail = cfg.sensor_timeout_s, cfg.fail_time_s
-        healthy = (
-            attitude_valid
-            and position_valid
-            and velocity_valid
-            and not any(c.timed_out(now, tout) or c.failing(now, fail) for c in self._channels)
-        )
+        healthy = attitude_valid and position_valid and velocity_valid
+        if healthy:
+            tout_us, fail_us = cfg.sensor_timeout_s * USEC_PER_S, cfg.fail_time_s * USEC_PER_S
+            for channel in self._channels:
+                if not channel.ok(now, tout_us, fail_us):
+                    return imu_timed_out, attitude_valid, position_valid, velocity_valid, False
         return imu_timed_out, attitude_valid, position_valid, velocity_valid, healthy
 
     @property
@@ -325,13 +393,14 @@ class NavigationEkf:
 
     @property
     def covariance(self) -> np.ndarray:
-        """A copy of the error-state covariance (16×16, order in :mod:`.errorstate`)."""
-        return self._kf.P.copy()
+        """A copy of the error-state covariance (16×16, order in :mod:`.errorstate`) at the last IMU
+        sample."""
+        return self._current_covariance().copy()
 
     @property
     def covariance_diag(self) -> np.ndarray:
-        """The error-state variances (16,), order in :mod:`.errorstate`."""
-        return np.diag(self._kf.P).copy()
+        """The error-state variances (16,), order in :mod:`.errorstate`, at the last IMU sample."""
+        return np.diag(self._current_covariance()).copy()
 
     @property
     def gyro_bias_rps(self) -> np.ndarray:
@@ -366,10 +435,43 @@ class NavigationEkf:
         self._kf.P = p_mat
         self._aligned = True
 
+    def _predict_covariance(self) -> None:
+        """Take the IMU steps since the last covariance predict into the covariance."""
+        self._predict_interval()
+        self._interval.clear()
+
+    def _predict_interval(self) -> None:
+        """filterpy's covariance predict F P Fᵀ + Q over the pending IMU interval (Q is linear in T)."""
+        kf = self._kf
+        interval = self._interval
+        interval.write_transition(kf.F)
+        np.multiply(self._q_per_s, interval.dt_s, out=kf.Q)
+        kf.predict()
+
+    def _current_covariance(self) -> np.ndarray:
+        """The covariance predicted up to the last IMU sample, leaving the filter as it is."""
+        kf = self._kf
+        if self._interval.dt_s == 0.0:
+            return kf.P
+        p_mat = kf.P
+        self._predict_interval()
+        current, kf.P = kf.P, p_mat
+        return current
+
+    def _fuse_rows(self) -> None:
+        """One filterpy update with the listed rows of the stacked measurement (R diagonal)."""
+        rows = tuple(self._rows)
+        h_mat = self._h_of_rows.get(rows)
+        if h_mat is None:
+            h_mat = self._h_of_rows[rows] = self._h_all[list(rows)]
+        index = list(rows)
+        self._fuse(self._innov_all[index], h_mat, np.diag(self._var_all[index]))
+
     def _fuse(self, innovation: np.ndarray, h_mat: np.ndarray, r_mat: np.ndarray) -> None:
         """filterpy update with an innovation, then inject δx and reset it (attitude: reset Jacobian)."""
         kf = self._kf
-        kf.update(innovation, _given, _given, R=r_mat, args=(h_mat,), hx_args=(self._zeros[len(innovation)],))
+        zero = self._zeros[: len(innovation)]
+        kf.update(innovation, _given, _given, R=r_mat, args=(h_mat,), hx_args=(zero,))
         dx = kf.x
         self._nominal.inject(dx)
         self._output.absorb(dx[POS], dx[VEL])

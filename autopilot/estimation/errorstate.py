@@ -15,7 +15,8 @@ index  name     meaning                                               unit
 
 Continuous error dynamics (ã = accel − b_a, ω̃ = gyro − b_g, R body FRD → NED):
 δṗ = δv;  δv̇ = −[R ã]× δθ − R δb_a − R n_a;  δθ̇ = −R δb_g − R n_g;  δḃ_g, δḃ_a, δȯ = random walks.
-Discretised to first order, F = I + A·dt; the IMU white noise is isotropic, so Q is diagonal.
+Discretised over an interval T of IMU steps to first order, F = I + A·T (plus ½T² in the position
+rows); the IMU white noise is isotropic, so Q is diagonal.
 """
 
 from __future__ import annotations
@@ -127,20 +128,64 @@ class NominalState:
         q[0], q[1], q[2], q[3] = nw / norm, nx / norm, ny / norm, nz / norm
 
 
-def update_transition(f_mat: np.ndarray, nominal: NominalState, dt_s: float) -> None:
-    """Write the error-state transition F = I + A·dt of the last propagation into ``f_mat`` in place.
+class ImuInterval:
+    """IMU steps not yet taken into the covariance (as PX4's EKF2 predicts it on accumulated IMU data).
 
-    Only the blocks that change are written; the rest of ``f_mat`` must hold the identity.
+    Sums what the transition over the whole interval needs: its length T (s), the NED velocity
+    increment of the specific force ΔV = Σ R·ã·dt (m/s) and Σ R·dt (s).
     """
-    f_mat[0, 3] = f_mat[1, 4] = f_mat[2, 5] = dt_s
-    sn, se, sd = nominal.specific_force_ned_mps2.tolist()
-    fn, fe, fd = sn * dt_s, se * dt_s, sd * dt_s
-    # −[R ã]× · dt
-    f_mat[3, 7], f_mat[3, 8] = fd, -fe
-    f_mat[4, 6], f_mat[4, 8] = -fd, fn
-    f_mat[5, 6], f_mat[5, 7] = fe, -fn
-    np.multiply(nominal.rot, -dt_s, out=f_mat[VEL, ACCEL_BIAS])
-    np.multiply(nominal.rot, -dt_s, out=f_mat[ATT, GYRO_BIAS])
+
+    def __init__(self) -> None:
+        self.dt_s = 0.0
+        self.dv_ned_mps = [0.0, 0.0, 0.0]
+        self.rot_dt_s = np.zeros((3, 3))
+        self._scratch = np.zeros((3, 3))
+
+    def add(self, nominal: NominalState, dt_s: float) -> None:
+        """Take in the step the nominal state was just propagated by (``dt_s`` seconds)."""
+        self.dt_s += dt_s
+        sn, se, sd = nominal.specific_force_ned_mps2.tolist()
+        dv = self.dv_ned_mps
+        dv[0] += sn * dt_s
+        dv[1] += se * dt_s
+        dv[2] += sd * dt_s
+        np.multiply(nominal.rot, dt_s, out=self._scratch)
+        self.rot_dt_s += self._scratch
+
+    def clear(self) -> None:
+        """Start a new interval."""
+        self.dt_s = 0.0
+        self.dv_ned_mps[:] = (0.0, 0.0, 0.0)
+        self.rot_dt_s[:] = 0.0
+
+    def write_transition(self, f_mat: np.ndarray) -> None:
+        """Write the error-state transition over the interval into ``f_mat`` in place: F = I + A·T, and
+        in the position rows the second-order terms ½·T·(velocity row) (δp = ∫δv).
+
+        Only the blocks that change are written; the rest of ``f_mat`` must hold the identity.
+        """
+        t = self.dt_s
+        half_t = 0.5 * t
+        f_mat[0, 3] = f_mat[1, 4] = f_mat[2, 5] = t
+        fn, fe, fd = self.dv_ned_mps
+        # −[ΔV]× into velocity, −½T·[ΔV]× into position
+        f_mat[3, 7], f_mat[3, 8] = fd, -fe
+        f_mat[4, 6], f_mat[4, 8] = -fd, fn
+        f_mat[5, 6], f_mat[5, 7] = fe, -fn
+        f_mat[0, 7], f_mat[0, 8] = half_t * fd, -half_t * fe
+        f_mat[1, 6], f_mat[1, 8] = -half_t * fd, half_t * fn
+        f_mat[2, 6], f_mat[2, 7] = half_t * fe, -half_t * fn
+        np.negative(self.rot_dt_s, out=f_mat[VEL, ACCEL_BIAS])
+        np.negative(self.rot_dt_s, out=f_mat[ATT, GYRO_BIAS])
+        np.multiply(self.rot_dt_s, -half_t, out=f_mat[POS, ACCEL_BIAS])
+
+
+def update_transition(f_mat: np.ndarray, nominal: NominalState, dt_s: float) -> None:
+    """Write the error-state transition of the last propagation (one step of ``dt_s``) into ``f_mat``
+    in place (see :meth:`ImuInterval.write_transition`)."""
+    interval = ImuInterval()
+    interval.add(nominal, dt_s)
+    interval.write_transition(f_mat)
 
 
 def process_noise(config: EkfConfig, dt_s: float) -> np.ndarray:

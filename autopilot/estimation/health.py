@@ -78,6 +78,15 @@ class SensorChannel:
             and now_us - self._rejecting_since_us >= fail_time_s * USEC_PER_S
         )
 
+    def ok(self, now_us: int, timeout_us: float, fail_time_us: float) -> bool:
+        """Neither timed out nor failing at ``now_us`` (limits in µs): the per-frame health check."""
+        last_rx_us, since_us = self.last_rx_us, self._rejecting_since_us
+        return (
+            last_rx_us is not None
+            and now_us - last_rx_us <= timeout_us
+            and (since_us is None or now_us - since_us < fail_time_us)
+        )
+
     def snapshot(self, now_us: int, timeout_s: float, fail_time_s: float) -> ChannelHealth:
         """The channel's status at ``now_us``."""
         return ChannelHealth(

@@ -25,6 +25,8 @@ class OutputPredictor:
         self.tau_vel_s = tau_vel_s
         self.pos_offset_m = np.zeros(3)
         self.vel_offset_mps = np.zeros(3)
+        self._dt_s = -1.0  # the step the decay factors below are for (the IMU interval, nearly always)
+        self._pos_decay = self._vel_decay = 1.0
 
     def absorb(self, pos_correction_m: np.ndarray, vel_correction_mps: np.ndarray) -> None:
         """The filter's state just moved by these corrections: keep the output where it was."""
@@ -35,11 +37,15 @@ class OutputPredictor:
 
     def advance(self, dt_s: float) -> None:
         """Let ``dt_s`` pass: the position offset integrates the velocity offset, both decay."""
+        if dt_s != self._dt_s:
+            self._dt_s = dt_s
+            self._pos_decay = math.exp(-dt_s / self.tau_pos_s) if self.tau_pos_s > 0.0 else 1.0
+            self._vel_decay = math.exp(-dt_s / self.tau_vel_s) if self.tau_vel_s > 0.0 else 1.0
         if self.tau_pos_s > 0.0:
             self.pos_offset_m += self.vel_offset_mps * dt_s
-            self.pos_offset_m *= math.exp(-dt_s / self.tau_pos_s)
+            self.pos_offset_m *= self._pos_decay
         if self.tau_vel_s > 0.0:
-            self.vel_offset_mps *= math.exp(-dt_s / self.tau_vel_s)
+            self.vel_offset_mps *= self._vel_decay
 
     def clear(self) -> None:
         """Publish the filter's state as it is (after a reset, or before the filter is valid)."""
