@@ -103,7 +103,10 @@ class FlightCore:
     def apply_parameters(self, values: Mapping[str, float], changed: str) -> None:
         """Take a parameter change into use (EKF settings apply at the next start)."""
         if changed in _CONTROL_PARAMS:
+            previous = self.mpc
             self._build_controllers(values)
+            self.mpc.solve_failures += previous.solve_failures  # the counts are totals since start
+            self.mpc.fallbacks += previous.fallbacks
         elif changed in _NAVIGATION_PARAMS:
             previous = self.controller
             self.commander.update_config(

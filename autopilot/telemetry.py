@@ -45,8 +45,6 @@ class Telemetry:
         self.core = core
         self.links = links
         self.truth: M.MAVLink_hil_state_quaternion_message | None = None
-        self._mpc = core.mpc  # the controller instance the counts below leave out
-        self._mpc_earlier = (0, 0)  # (solve failures, fallbacks) of the instances it replaced
 
     def register(self, streams: StreamScheduler) -> None:
         """Add every stream at its contract rate (Hz, simulated time)."""
@@ -209,15 +207,8 @@ class Telemetry:
         return self.truth
 
     def mpc_counters(self) -> list[M.MAVLink_named_value_int_message]:
-        """NAMED_VALUE_INT ``MPC_FAIL`` and ``MPC_FALLBK``: the MPC's totals since start."""
+        """NAMED_VALUE_INT ``MPC_FAIL`` and ``MPC_FALLBK``: the MPC's totals since start (a rebuilt MPC
+        carries them on)."""
         mpc = self.core.mpc
-        if mpc is not self._mpc:  # rebuilt by a parameter change: the old one's counts are final
-            failures, fallbacks = self._mpc_earlier
-            self._mpc_earlier = (failures + self._mpc.solve_failures, fallbacks + self._mpc.fallbacks)
-            self._mpc = mpc
-        failures, fallbacks = self._mpc_earlier
-        totals = (
-            (MPC_SOLVE_FAILURES_NAME, failures + mpc.solve_failures),
-            (MPC_FALLBACKS_NAME, fallbacks + mpc.fallbacks),
-        )
+        totals = ((MPC_SOLVE_FAILURES_NAME, mpc.solve_failures), (MPC_FALLBACKS_NAME, mpc.fallbacks))
         return [M.MAVLink_named_value_int_message(self._time_boot_ms, name.encode(), n) for name, n in totals]

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from autopilot.estimation.config import EkfConfig
-from flightkit.frames import GRAVITY_MPS2
+from flightkit.frames import GRAVITY_MPS2, skew
 
 POS = slice(0, 3)
 VEL = slice(3, 6)
@@ -159,8 +159,10 @@ class ImuInterval:
         self.rot_dt_s[:] = 0.0
 
     def write_transition(self, f_mat: np.ndarray) -> None:
-        """Write the error-state transition over the interval into ``f_mat`` in place: F = I + A·T, and
-        in the position rows the second-order terms ½·T·(velocity row) (δp = ∫δv).
+        """Write the error-state transition over the interval into ``f_mat`` in place: F = I + A·T plus
+        the second-order terms of A²T²/2 — in the position rows ½·T·(velocity row) (δp = ∫δv), and
+        velocity ← gyro bias ½·[ΔV]×·ΣR·dt (a gyro bias tilts, the tilt turns the specific force).
+        Q stays the sum of the per-step noise (no within-interval position noise or cross terms).
 
         Only the blocks that change are written; the rest of ``f_mat`` must hold the identity.
         """
@@ -178,14 +180,8 @@ class ImuInterval:
         np.negative(self.rot_dt_s, out=f_mat[VEL, ACCEL_BIAS])
         np.negative(self.rot_dt_s, out=f_mat[ATT, GYRO_BIAS])
         np.multiply(self.rot_dt_s, -half_t, out=f_mat[POS, ACCEL_BIAS])
-
-
-def update_transition(f_mat: np.ndarray, nominal: NominalState, dt_s: float) -> None:
-    """Write the error-state transition of the last propagation (one step of ``dt_s``) into ``f_mat``
-    in place (see :meth:`ImuInterval.write_transition`)."""
-    interval = ImuInterval()
-    interval.add(nominal, dt_s)
-    interval.write_transition(f_mat)
+        np.matmul(skew(self.dv_ned_mps), self.rot_dt_s, out=f_mat[VEL, GYRO_BIAS])
+        f_mat[VEL, GYRO_BIAS] *= 0.5
 
 
 def process_noise(config: EkfConfig, dt_s: float) -> np.ndarray:

@@ -84,12 +84,12 @@ def test_counters_stream_at_1_hz_and_keep_their_totals_across_controller_rebuild
             assert stamps_ms[0::2] == stamps_ms[1::2]
             assert stamps_ms[0::2] == [FRAME_US // 1000, 1000, 2000]  # due from the first frame on
 
-            # WHEN an iteration limit of 10 (rebuilding the MPC) makes one QP fail, and a non-finite
-            # estimate is refused (a fallback without a solve), and the MPC is rebuilt once more
+            # WHEN, between two reports, an iteration limit of 10 (rebuilding the MPC) makes one QP
+            # fail, a non-finite estimate is refused (a fallback without a solve), and the MPC is
+            # rebuilt once more
             app.params.set("LMPC_MAX_ITER", 10)
             _step(app.core.mpc, frames.time_us, HOVER_NED_M.copy(), HOVER_NED_M + [5.0, 0.0, 0.0])
-            await frames.run(1.0)
-            _step(app.core.mpc, frames.time_us, np.array([0.0, 0.0, np.inf]), HOVER_NED_M)
+            _step(app.core.mpc, frames.time_us + 20_000, np.array([0.0, 0.0, np.inf]), HOVER_NED_M)
             app.params.set("LMPC_MAX_ITER", 400)
             since = len(gcs.log)
             await frames.run(2.0)
@@ -97,7 +97,7 @@ def test_counters_stream_at_1_hz_and_keep_their_totals_across_controller_rebuild
             assert [(name, value) for name, value, _ in _counters(gcs, since)] == [
                 ("MPC_FAIL", 1), ("MPC_FALLBK", 2)
             ] * 2
-            assert app.core.mpc.solve_failures == 0  # the controller flying now has counted nothing
+            assert (app.core.mpc.solve_failures, app.core.mpc.fallbacks) == (1, 2)  # carried over
 
     run(scenario)
 

@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from autopilot.estimation.config import EkfConfig
-from autopilot.estimation.errorstate import N_ERROR, NominalState, process_noise, update_transition
+from autopilot.estimation.errorstate import N_ERROR, ImuInterval, NominalState, process_noise
 from autopilot.estimation.measurements import heading_innovation
 from flightkit.frames import quat_from_euler, quat_to_rotmat
 from tests.unit.estimation.simulation import PlantNoise
@@ -43,13 +43,18 @@ def _nominal() -> NominalState:
     return nominal
 
 
-def test_transition_matrix_matches_a_numerical_jacobian_of_the_propagation() -> None:
+@pytest.mark.parametrize("steps", [1, 5])
+def test_transition_matrix_matches_a_numerical_jacobian_of_the_propagation(steps: int) -> None:
+    # GIVEN the strapdown run over one IMU step, or over the five of a 20 ms covariance interval
     gyro, accel = np.array([0.3, -0.2, 0.5]), np.array([1.0, -0.5, -10.5])
     base = _nominal()
     propagated = copy.deepcopy(base)
-    propagated.propagate(gyro, accel, DT_S)
+    interval = ImuInterval()
+    for _ in range(steps):
+        propagated.propagate(gyro, accel, DT_S)
+        interval.add(propagated, DT_S)
     f_mat = np.eye(N_ERROR)
-    update_transition(f_mat, propagated, DT_S)
+    interval.write_transition(f_mat)
     eps = 1e-6
     numerical = np.zeros((N_ERROR, N_ERROR))
     for j in range(N_ERROR):
@@ -57,10 +62,12 @@ def test_transition_matrix_matches_a_numerical_jacobian_of_the_propagation() -> 
         dx = np.zeros(N_ERROR)
         dx[j] = eps
         perturbed.inject(dx)
-        perturbed.propagate(gyro, accel, DT_S)
+        for _ in range(steps):
+            perturbed.propagate(gyro, accel, DT_S)
         numerical[:, j] = _difference(perturbed, propagated) / eps
-    # first-order F: the neglected terms are O(dt²) ≈ 1e-4; the modelled entries are ~g·dt = 0.04
-    np.testing.assert_allclose(f_mat, numerical, atol=2e-4)
+    # THEN F matches it to the neglected third-order terms, every block (velocity ← gyro bias is
+    # 1.7e-3 over 20 ms: second order, but larger than this tolerance)
+    np.testing.assert_allclose(f_mat, numerical, atol=2e-5)
 
 
 def test_process_noise_matches_the_per_sample_imu_noise_at_the_nominal_rate() -> None:
