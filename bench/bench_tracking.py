@@ -160,6 +160,7 @@ async def fly_all(opts: argparse.Namespace) -> dict[str, dict[str, list[dict[str
                     "result": summary.get("result") if summary else None,
                     "flight_wall_s": summary.get("wall_duration_s") if summary else None,
                     "sim_s": summary.get("sim_duration_s") if summary else None,
+                    "start_late_s": _late_s(summary),
                     "metrics": summary.get("metrics", {}) if summary else {},
                 }
                 runs[condition][controller].append(record)
@@ -170,6 +171,17 @@ async def fly_all(opts: argparse.Namespace) -> dict[str, dict[str, list[dict[str
                     flush=True,
                 )
     return runs
+
+
+LATE_START_S = 0.2
+"""A start this much after ``--start-at`` (vehicle time) is flagged (the clock streams run at 20–25 Hz)."""
+
+
+def _late_s(summary: dict[str, Any] | None) -> float | None:
+    """How much later than ``--start-at`` the mission started (s of vehicle time; None if unknown)."""
+    if not summary or summary.get("start_vehicle_time_s") is None:
+        return None
+    return round(summary["start_vehicle_time_s"] - summary["start_at_s"], 3)
 
 
 # ------------------------------------------------------------------------------------------ statistics
@@ -311,6 +323,15 @@ def print_summary(result: dict[str, Any]) -> None:
         ratio = _fmt(e_m["mean"] / e_p["mean"], 2) if e_m["mean"] and e_p["mean"] else "–"
         rows.append([name, _cell(e_m, 4), _cell(e_p, 4), ratio, _cell(mpc[truth], 4), _cell(pid[truth], 4)])
     print_table(header, rows)
+    late = [
+        f"{name} {controller} seed {r['seed']} (+{r['start_late_s']:.2f} s)"
+        for name, by_ctrl in result["runs"].items()
+        for controller, records in by_ctrl.items()
+        for r in records
+        if r.get("start_late_s") is not None and r["start_late_s"] > LATE_START_S
+    ]
+    print(f"\n== starts later than --start-at + {LATE_START_S:g} s (such a flight is not its seed's): "
+          + (", ".join(late) if late else "none"))
     print("\n== verdicts")
     for v in result["verdicts"]:
         state = "holds" if v["holds"] else "FAILS"

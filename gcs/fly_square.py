@@ -34,7 +34,7 @@ from gcs.tlog import TlogWriter
 CTRL_TYPES = {"pid": 0, "mpc": 1}
 HOME_REQUEST_AFTER_S = 3.0
 LANDED_WAIT_S = 3.0
-LATE_START_S = 0.2  # started this much after --start-at: the flight is not the seed's flight
+LATE_START_S = 0.2  # started this much after --start-at (clock stream 20–25 Hz): not the seed's flight
 ARM_LEAD_S = 0.5  # arm this long (vehicle time) before the start, so the motors are at idle by then
 LANDED_LOG_S = 0.5  # simulated time still logged after the disarm, so the logs end disarmed on the ground
 MONITOR_TYPES = ("HEARTBEAT", "MISSION_CURRENT", "MISSION_ITEM_REACHED", "EXTENDED_SYS_STATE", "STATUSTEXT")
@@ -107,7 +107,8 @@ def _vehicle_time_s(msg: mavlink.MAVLink_message) -> float:
 
 
 async def _wait_vehicle_time(vehicle: Vehicle, start_at_s: float) -> float:
-    """Until the vehicle's clock reaches ``start_at_s``; returns the vehicle time last heard (s)."""
+    """Until the vehicle's clock reaches ``start_at_s`` (0: the next clock message); returns the
+    vehicle time last heard (s)."""
     with vehicle.connection.subscribe(*CLOCK_TYPES) as inbox:
         while (now_s := _vehicle_time_s(await inbox.get(None))) < start_at_s:
             pass
@@ -136,15 +137,16 @@ async def _follow(
         monitor.stage = "arming"
         await vehicle.commands.arm()
         monitor.stage = f"waiting for vehicle time {start_at_s:g} s"
-        now_s = await _wait_vehicle_time(vehicle, start_at_s)
-        record["start_vehicle_time_s"] = now_s
-        if now_s - start_at_s > LATE_START_S:
-            progress.note(
-                f"starting at vehicle time {now_s:.2f} s, {now_s - start_at_s:.2f} s after --start-at "
-                f"{start_at_s:g} s: the same seed will not repeat this flight (raise --start-at)"
-            )
+        await _wait_vehicle_time(vehicle, start_at_s)
         monitor.stage = "starting the mission"
         await vehicle.commands.start_mission(0, monitor.last_seq)
+        started_s = await _wait_vehicle_time(vehicle, 0.0)  # the vehicle's clock just after the ACK
+        record["start_vehicle_time_s"] = started_s
+        if start_at_s > 0.0 and started_s - start_at_s > LATE_START_S:
+            progress.note(
+                f"mission started by vehicle time {started_s:.2f} s, {started_s - start_at_s:.2f} s after "
+                f"--start-at {start_at_s:g} s: the same seed will not repeat this flight exactly"
+            )
         monitor.stage = "flying the mission"
         while True:
             try:

@@ -7,7 +7,8 @@ EKF2_TAU_VEL), the published state therefore moves with the filter between fusio
 correction in gradually: it is the filter's state plus an offset (NED) that absorbs the opposite of
 every correction and decays with a time constant. The position offset also integrates the velocity
 offset, so the published position stays the integral of the published velocity. Resets of the filter
-(first GPS fix, GPS lost for long) reach the output at once, as EKF2 passes its reset deltas on.
+(first GPS fix, GPS lost for long) are not corrections: the offset is kept and the output jumps with
+the filter at once, as EKF2 shifts its output by the reset delta.
 """
 
 from __future__ import annotations
@@ -46,8 +47,3 @@ class OutputPredictor:
             self.pos_offset_m *= self._pos_decay
         if self.tau_vel_s > 0.0:
             self.vel_offset_mps *= self._vel_decay
-
-    def clear(self) -> None:
-        """Publish the filter's state as it is (after a reset, or before the filter is valid)."""
-        self.pos_offset_m[:] = 0.0
-        self.vel_offset_mps[:] = 0.0

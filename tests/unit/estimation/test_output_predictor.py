@@ -52,10 +52,3 @@ def test_zero_time_constants_publish_the_filter_state() -> None:
     predictor.absorb(np.array([0.05, 0.0, 0.0]), np.array([0.0, 0.02, 0.0]))
     run(predictor, 0.1)
     assert not predictor.pos_offset_m.any() and not predictor.vel_offset_mps.any()
-
-
-def test_clear_passes_a_reset_through_at_once() -> None:
-    predictor = OutputPredictor(tau_pos_s=0.5, tau_vel_s=0.5)
-    predictor.absorb(np.array([0.3, 0.0, 0.0]), np.array([0.0, 0.1, 0.0]))
-    predictor.clear()
-    assert not predictor.pos_offset_m.any() and not predictor.vel_offset_mps.any()

@@ -94,8 +94,8 @@ def test_link_lost_after_the_start_is_reported(tmp_path: Path) -> None:
 
 def test_the_mission_starts_at_the_chosen_vehicle_time(tmp_path: Path) -> None:
     # GIVEN a vehicle that has just booted (its clock at 0 s)
-    outcome, peer, _ = fly(tmp_path, start_at_s=1.0, boot_s=0.0, silence_after=mavlink.MAV_CMD_MISSION_START)
-    assert outcome.message == "link lost: no heartbeat from system 1 for 0.5 s"
+    outcome, peer, _ = fly(tmp_path, timeout_s=2.5, start_at_s=1.0, boot_s=0.0)
+    assert outcome.message == "timeout: 2.5 s passed while flying the mission"
     # THEN it is armed half a second before and the mission started once its clock reads 1 s
     at_s = {
         msg.command: t_s
