@@ -1,7 +1,9 @@
 """MAVLink commands of the flight logic: each decodes a :class:`CommandRequest` and calls the commander.
 
 Altitudes follow PX4: in COMMAND_LONG and in global frames, param7 is AMSL; in the
-GLOBAL_RELATIVE_ALT frames of COMMAND_INT it is relative to home.
+GLOBAL_RELATIVE_ALT frames of COMMAND_INT it is relative to home. One exception follows ArduPilot's
+GUIDED, whose role OFFBOARD plays here: a NAV_TAKEOFF COMMAND_LONG in OFFBOARD gives the height above
+home (MAVSDK's ``action.takeoff`` for an autopilot that is not PX4 sends MIS_TAKEOFF_ALT there).
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from autopilot.navigation import modes
 from autopilot.navigation.commander import Commander
 from autopilot.navigation.events import CommandOutcome
 from autopilot.navigation.modes import decode_set_mode
@@ -73,8 +76,9 @@ class FlightCommands:
         return CommandResult.denied(f"param1 {request.params[0]} is neither 0 (disarm) nor 1 (arm)")
 
     def takeoff(self, request: CommandRequest) -> CommandResult:
-        """NAV_TAKEOFF: param7 altitude (NaN: MIS_TAKEOFF_ALT)."""
-        height_m = self._height_above_home_m(request)
+        """NAV_TAKEOFF: param7 altitude (NaN: MIS_TAKEOFF_ALT); in OFFBOARD a COMMAND_LONG's is above home."""
+        guided = request.frame is None and self.commander.mode == modes.OFFBOARD
+        height_m = request.params[6] if guided else self._height_above_home_m(request)
         return _result(self.commander.takeoff(None if math.isnan(height_m) else height_m))
 
     def land(self, request: CommandRequest) -> CommandResult:

@@ -173,15 +173,12 @@ async def fly_all(opts: argparse.Namespace) -> dict[str, dict[str, list[dict[str
     return runs
 
 
-LATE_START_S = 0.2
-"""A start this much after ``--start-at`` (vehicle time) is flagged (the clock streams run at 20–25 Hz)."""
-
-
 def _late_s(summary: dict[str, Any] | None) -> float | None:
-    """How much later than ``--start-at`` the mission started (s of vehicle time; None if unknown)."""
-    if not summary or summary.get("start_vehicle_time_s") is None:
+    """How much later than ``--start-at`` the vehicle acknowledged the mission start (s of vehicle time;
+    None if unknown or without a fixed start). Up to 0 the vehicle climbed at ``--start-at`` exactly."""
+    if not summary or summary.get("start_acked_vehicle_time_s") is None or not summary.get("start_at_s"):
         return None
-    return round(summary["start_vehicle_time_s"] - summary["start_at_s"], 3)
+    return round(summary["start_acked_vehicle_time_s"] - summary["start_at_s"], 3)
 
 
 # ------------------------------------------------------------------------------------------ statistics
@@ -328,9 +325,9 @@ def print_summary(result: dict[str, Any]) -> None:
         for name, by_ctrl in result["runs"].items()
         for controller, records in by_ctrl.items()
         for r in records
-        if r.get("start_late_s") is not None and r["start_late_s"] > LATE_START_S
+        if r.get("start_late_s") is not None and r["start_late_s"] > 0.0
     ]
-    print(f"\n== starts later than --start-at + {LATE_START_S:g} s (such a flight is not its seed's): "
+    print("\n== starts acknowledged after --start-at (such a flight may not be its seed's): "
           + (", ".join(late) if late else "none"))
     print("\n== verdicts")
     for v in result["verdicts"]:

@@ -54,9 +54,12 @@ def positive(text: str) -> float:
     return value
 
 
-def non_negative(text: str) -> float:
-    """argparse type: a finite number >= 0."""
-    value = finite(text)
+def non_negative_int(text: str) -> int:
+    """argparse type: a whole number >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
     return value
@@ -85,9 +88,9 @@ def build_parser() -> OneLineArgumentParser:
     fly.add_argument("--timeout", type=positive, default=300.0, help="wall-clock limit of the flight, s")
     fly.add_argument("--seed", type=int, help="the plant's seed, recorded in summary.json")
     fly.add_argument(
-        "--start-at", type=non_negative, default=DEFAULT_START_AT_S,
-        help=f"start the mission at this vehicle time, s since its boot ({DEFAULT_START_AT_S:g}; "
-        "a fixed instant makes one seed one flight; 0 = as soon as ready)",
+        "--start-at", type=non_negative_int, default=DEFAULT_START_AT_S,
+        help=f"climb at this vehicle time, whole s since its boot ({DEFAULT_START_AT_S}; one seed is then "
+        "one flight); 0 = as soon as ready",
     )
 
     status = command("status", "show the vehicle's state")

@@ -18,7 +18,7 @@ from typing import Any
 
 from flightkit.addresses import AddressError
 from flightkit.transport import mavlink
-from gcs.client import CommandDeniedError, FlightFailedError, GcsError, GcsTimeoutError, Vehicle
+from gcs.client import CommandDeniedError, FlightFailedError, GcsError, GcsTimeoutError, ParamError, Vehicle
 from gcs.client.connection import Listener
 from gcs.client.errors import MissionMismatchError
 from gcs.client.telemetry import Home, from_home, from_sys_status
@@ -34,13 +34,15 @@ from gcs.tlog import TlogWriter
 CTRL_TYPES = {"pid": 0, "mpc": 1}
 HOME_REQUEST_AFTER_S = 3.0
 LANDED_WAIT_S = 3.0
-LATE_START_S = 0.2  # started this much after --start-at (clock stream 20–25 Hz): not the seed's flight
-ARM_LEAD_S = 0.5  # arm this long (vehicle time) before the start, so the motors are at idle by then
+LAUNCH_GRID_S = 1.0
+"""MIS_LAUNCH_GRID set for a fixed start: the vehicle climbs at the next whole second after MISSION_START."""
+START_LEAD_S = 0.5  # MISSION_START this long before --start-at: mid-cell of the launch grid
+ARM_LEAD_S = 1.0  # arming this long before MISSION_START, so the motors idle steadily by then
 LANDED_LOG_S = 0.5  # simulated time still logged after the disarm, so the logs end disarmed on the ground
 MONITOR_TYPES = ("HEARTBEAT", "MISSION_CURRENT", "MISSION_ITEM_REACHED", "EXTENDED_SYS_STATE", "STATUSTEXT")
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
-DEFAULT_START_AT_S = 20.0
-"""Vehicle time (s since its boot, simulated) at which the mission starts, so one seed flies one flight."""
+DEFAULT_START_AT_S = 20
+"""Vehicle time (whole s since its boot, simulated) at which the mission climbs: one seed, one flight."""
 CLOCK_TYPES = ("ATTITUDE", "LOCAL_POSITION_NED", "HIL_STATE_QUATERNION")
 """Streams whose stamps give the vehicle's clock (ms since boot, or µs for the relayed truth)."""
 
@@ -58,7 +60,7 @@ class SquareOptions:
     timeout_s: float
     seed: int | None = None
     link_timeout_s: float = 5.0
-    start_at_s: float = DEFAULT_START_AT_S
+    start_at_s: int = DEFAULT_START_AT_S
 
 
 async def _wait_home(vehicle: Vehicle) -> Home:
@@ -99,6 +101,17 @@ async def _choose_controller(vehicle: Vehicle, controller: str | None) -> str:
     return names.get(int(param.value), f"CTRL_TYPE={param.value:g}")
 
 
+async def _set_launch_grid(vehicle: Vehicle, start_at_s: float, progress: Progress) -> float | None:
+    """MIS_LAUNCH_GRID for this start (whole seconds with a fixed start, 0 without); the value set, or
+    None if the vehicle has no such parameter (its climb then follows this station's timing)."""
+    try:
+        param = await vehicle.params.set("MIS_LAUNCH_GRID", LAUNCH_GRID_S if start_at_s > 0 else 0.0)
+    except (ParamError, GcsTimeoutError) as exc:
+        progress.note(f"no launch grid ({exc}): the same seed may not repeat this flight exactly")
+        return None
+    return param.value
+
+
 def _vehicle_time_s(msg: mavlink.MAVLink_message) -> float:
     """The vehicle's clock (s since boot) of a message of CLOCK_TYPES."""
     if msg.get_type() == "HIL_STATE_QUATERNION":
@@ -132,20 +145,21 @@ async def _follow(
     disarmed on the ground with the mission done."""
     connection = vehicle.connection
     with connection.subscribe(*MONITOR_TYPES) as inbox:
-        monitor.stage = f"waiting for vehicle time {start_at_s - ARM_LEAD_S:g} s"
-        await _wait_vehicle_time(vehicle, start_at_s - ARM_LEAD_S)
+        send_start_s = start_at_s - START_LEAD_S if start_at_s > 0.0 else 0.0
+        monitor.stage = f"waiting for vehicle time {send_start_s - ARM_LEAD_S:g} s"
+        await _wait_vehicle_time(vehicle, send_start_s - ARM_LEAD_S)
         monitor.stage = "arming"
         await vehicle.commands.arm()
-        monitor.stage = f"waiting for vehicle time {start_at_s:g} s"
-        await _wait_vehicle_time(vehicle, start_at_s)
+        monitor.stage = f"waiting for vehicle time {send_start_s:g} s"
+        await _wait_vehicle_time(vehicle, send_start_s)
         monitor.stage = "starting the mission"
         await vehicle.commands.start_mission(0, monitor.last_seq)
-        started_s = await _wait_vehicle_time(vehicle, 0.0)  # the vehicle's clock just after the ACK
-        record["start_vehicle_time_s"] = started_s
-        if start_at_s > 0.0 and started_s - start_at_s > LATE_START_S:
+        acked_s = await _wait_vehicle_time(vehicle, 0.0)  # the vehicle's clock just after the ACK
+        record["start_acked_vehicle_time_s"] = acked_s
+        if start_at_s > 0.0 and acked_s > start_at_s:
             progress.note(
-                f"mission started by vehicle time {started_s:.2f} s, {started_s - start_at_s:.2f} s after "
-                f"--start-at {start_at_s:g} s: the same seed will not repeat this flight exactly"
+                f"the mission start was acknowledged at vehicle time {acked_s:.2f} s, after --start-at "
+                f"{start_at_s:g} s: the climb may begin a second late, and the seed not repeat this flight"
             )
         monitor.stage = "flying the mission"
         while True:
@@ -188,6 +202,7 @@ async def fly(
     await _wait_prearm(vehicle)
     monitor.stage = "choosing the controller"
     record["controller"] = await _choose_controller(vehicle, opts.controller)
+    record["launch_grid_s"] = await _set_launch_grid(vehicle, opts.start_at_s, progress)
     monitor.stage = "uploading the mission"
     await vehicle.mission.upload(monitor.items)
     monitor.stage = "verifying the mission"
@@ -289,7 +304,8 @@ def write_results(
         "controller": record["controller"],
         "seed": opts.seed,
         "start_at_s": opts.start_at_s,
-        "start_vehicle_time_s": record.get("start_vehicle_time_s"),
+        "launch_grid_s": record.get("launch_grid_s"),
+        "start_acked_vehicle_time_s": record.get("start_acked_vehicle_time_s"),
         "square": {"side_m": opts.side_m, "alt_m": opts.alt_m, "speed_mps": opts.speed_mps},
         "connect": opts.connect,
         "timeout_s": opts.timeout_s,

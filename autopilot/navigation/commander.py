@@ -63,6 +63,8 @@ class Commander:
         self._landed_since_s: float | None = None
         self._ekf_failsafe = False
         self._gcs_failsafe = False
+        self._guided_climb = False  # a takeoff climb flown in OFFBOARD, not yet announced complete
+        self._pending_launch: tuple[int, float] | None = None  # (mission item, launch time s): see grid
 
     # ---- configuration and inputs -------------------------------------------------------------
 
@@ -119,6 +121,8 @@ class Commander:
             self._queue.reset_hold(self._pos, t_s)
             self._queue.yaw_rad = euler_from_quat(state.quat_wxyz)[2]
             return
+        if self._pending_launch is not None:
+            self._wait_for_launch(t_s, state)
         if was_landed and not self._detector.landed:
             self._has_flown = True
         elif self._detector.landed and not was_landed:
@@ -230,7 +234,10 @@ class Commander:
         return ACCEPTED
 
     def takeoff(self, alt_m: float | None) -> CommandOutcome:
-        """Climb to ``alt_m`` above home (None or NaN: MIS_TAKEOFF_ALT), then hold (AUTO.LOITER)."""
+        """Climb to ``alt_m`` above home (None or NaN: MIS_TAKEOFF_ALT), then hold (AUTO.LOITER).
+
+        In OFFBOARD the climb is flown without leaving OFFBOARD, which then holds at the top.
+        """
         height_m = self._config.takeoff_alt_m if alt_m is None or math.isnan(alt_m) else alt_m
         if not _TAKEOFF_SPEC.accepts(height_m):
             return self._refuse("DENIED", f"Takeoff refused: bad altitude {height_m:g} m")
@@ -311,7 +318,10 @@ class Commander:
         return ACCEPTED
 
     def reposition(self, lat_deg: float, lon_deg: float, alt_m: float) -> CommandOutcome:
-        """Fly to a point (lat/lon deg, alt m AMSL; NaN keeps the current value) and hold (AUTO.LOITER)."""
+        """Fly to a point (lat/lon deg, alt m AMSL; NaN keeps the current value) and hold there.
+
+        The vehicle holds in AUTO.LOITER, or stays in OFFBOARD if it is in OFFBOARD.
+        """
         if self._home is None:
             return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: no home position")
         if not self._armed or self._on_ground:
@@ -329,7 +339,8 @@ class Commander:
         if math.isfinite(alt_m):
             z = -(alt_m - self._home[2])
         self._queue.extend(maneuvers.goto(stop.end_ned, (x, y, z), stop.end_s, self._limits))
-        self._set_mode(modes.LOITER)
+        if self._mode != modes.OFFBOARD:
+            self._set_mode(modes.LOITER)
         return ACCEPTED
 
     def change_speed(self, speed_mps: float) -> CommandOutcome:
@@ -396,17 +407,45 @@ class Commander:
         if self._mode == modes.MISSION:
             self._mission.pause()
         self._mode = mode
+        self._guided_climb = False
         self._events.append(ModeChanged(int(mode.main), int(mode.sub), mode.custom_mode))
 
     def _launch_takeoff(self, height_m: float) -> None:
+        """Climb from the ground: in AUTO.TAKEOFF, or in OFFBOARD when the vehicle is in OFFBOARD."""
         self._queue.reset_hold(self._pos, self._t_s)
         self._queue.extend(maneuvers.takeoff(self._pos, height_m, self._t_s, self._limits))
-        self._set_mode(modes.TAKEOFF)
+        if self._mode == modes.OFFBOARD:
+            self._guided_climb = True
+        else:
+            self._set_mode(modes.TAKEOFF)
         self._say(Severity.INFO, f"Takeoff to {height_m:.1f} m")
 
-    def _launch_mission(self, index: int) -> None:
-        """Fly the mission from item ``index``: from the ground, or after braking in the air."""
+    def _wait_for_launch(self, t_s: float, state: EstimatedState) -> None:
+        """Idle on the ground following the estimate (as disarmed) until the pending launch is due; a
+        mode change or a disarm cancels it."""
+        assert self._pending_launch is not None
+        index, launch_s = self._pending_launch
+        if self._mode != modes.MISSION or not self._on_ground:
+            self._pending_launch = None
+        elif t_s >= launch_s - 1e-9:
+            self._pending_launch = None
+            self._launch_mission(index, on_grid=False)
+        else:
+            self._queue.reset_hold(self._pos, t_s)
+            self._queue.yaw_rad = euler_from_quat(state.quat_wxyz)[2]
+
+    def _launch_mission(self, index: int, on_grid: bool = True) -> None:
+        """Fly the mission from item ``index``: from the ground (at the next MIS_LAUNCH_GRID instant while
+        ``on_grid``), or after braking in the air."""
         on_ground = self._on_ground
+        grid_s = self._config.launch_grid_s
+        if on_ground and grid_s > 0.0 and on_grid:
+            # MIS_LAUNCH_GRID: idle until the grid's next instant, then plan from where the vehicle is
+            # then, so that a ground station starting anywhere in the cell gets the same flight
+            self._pending_launch = (index, (math.floor(self._t_s / grid_s + 1e-9) + 1) * grid_s)
+            self._set_mode(modes.MISSION)
+            self._mission.set_current(index)
+            return
         if on_ground:
             self._queue.reset_hold(self._pos, self._t_s)
             start_ned, start_s = self._pos, self._t_s
@@ -433,6 +472,8 @@ class Commander:
 
     def _disarm(self, why: str) -> None:
         self._armed = False
+        self._pending_launch = None
+        self._guided_climb = False
         self._mission.pause()
         self._events.append(ArmedChanged(False))
         self._say(Severity.INFO, f"Disarmed ({why})")
@@ -476,17 +517,25 @@ class Commander:
     def _run_mode(self) -> None:
         t_s = self._t_s
         if self._mode == modes.TAKEOFF and t_s >= self._queue.last.end_s:
-            if self._detector.landed:
-                self._say(Severity.WARNING, "Takeoff failed: still on ground")
-                self._queue.reset_hold(self._pos, t_s)
-            else:
-                self._say(Severity.INFO, "Takeoff complete")
+            self._end_takeoff()
             self._set_mode(modes.LOITER)
+        elif self._guided_climb and t_s >= self._queue.last.end_s:
+            self._guided_climb = False
+            if self._queue.last.kind == SegmentKind.TAKEOFF:  # not replaced by a reposition
+                self._end_takeoff()
         elif self._mode == modes.MISSION:
             self._mission.update(t_s, self._pos, self._detector.landed)
             if self._mission.state == MissionState.COMPLETE:
                 self._say(Severity.INFO, "Mission complete")
                 self._set_mode(modes.LOITER)
+
+    def _end_takeoff(self) -> None:
+        """The takeoff climb's reference has ended: announce whether the vehicle left the ground."""
+        if self._detector.landed:
+            self._say(Severity.WARNING, "Takeoff failed: still on ground")
+            self._queue.reset_hold(self._pos, self._t_s)
+        else:
+            self._say(Severity.INFO, "Takeoff complete")
 
     def _check_auto_disarm(self) -> None:
         if not (self._has_flown and self._on_ground):

@@ -34,6 +34,10 @@ class NavigationConfig:
     """Reference limits, takeoff / mission / return / landing settings, failsafe action, controller choice."""
 
     takeoff_alt_m: float = param("MIS_TAKEOFF_ALT", 5.0, 0.5, 100.0, "m", "Takeoff height above home")
+    launch_grid_s: float = param(
+        "MIS_LAUNCH_GRID", 0.0, 0.0, 10.0, "s",
+        "A mission started on the ground climbs at the next multiple of this vehicle time (0: at once)",
+    )
     cruise_speed_mps: float = param(
         "MPC_XY_CRUISE", 2.0, 0.2, 12.0, "m/s", "Horizontal cruise speed of auto legs"
     )

@@ -138,14 +138,17 @@ def test_the_same_seed_flies_the_same_flight(flights: dict[str, tuple[int, Path]
     assert asyncio.run(again()) == 0
     runs = (flights["mpc"][1], tmp_path / "again")
     first, second = (json.loads((run / "summary.json").read_text()) for run in runs)
-    # THEN both started at the same vehicle time and their figures agree (to one controller tick of start)
+    # THEN both were started within the launch grid's cell before 20 s, climbed at 20 s, and flew the
+    # same flight: every figure agrees
     for summary in (first, second):
-        assert 20.0 <= summary["start_vehicle_time_s"] < 20.2
-    for key in (
-        "cross_track_straight_rmse_m", "est_cross_track_straight_rmse_m", "alt_legs_rmse_m",
-        "takeoff_rise_time_s", "takeoff_overshoot_pct", "ekf_pos_rmse_m",
-    ):
-        assert second["metrics"][key] == pytest.approx(first["metrics"][key], rel=0.02, abs=1e-3), key
+        assert (summary["start_at_s"], summary["launch_grid_s"]) == (20, 1.0)
+        assert 19.5 <= summary["start_acked_vehicle_time_s"] < 20.0
+    since_arming = {  # windows that open at arming, which follows this station's timing
+        "armed_time_s", "takeoff_liftoff_time_s", "ekf_pos_rmse_m", "ekf_pos_horizontal_rmse_m",
+        "ekf_pos_vertical_rmse_m", "ekf_att_rmse_deg",
+    }
+    flown = {k: v for k, v in first["metrics"].items() if k not in since_arming}
+    assert {k: second["metrics"][k] for k in flown} == pytest.approx(flown, rel=1e-9, abs=1e-12)
 
 
 def test_report_compares_the_two_flights(flights: dict[str, tuple[int, Path]], tmp_path: Path) -> None:

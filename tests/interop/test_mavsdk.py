@@ -2,7 +2,9 @@
 
 GIVEN the plant and the autopilot running in lockstep, WHEN MAVSDK checks health, uploads a 10 m
 square, arms, flies it, returns to launch and lands, THEN each step is seen through MAVSDK's own
-plugins (health, mission progress, armed, landed state, flight mode, position).
+plugins (health, mission progress, armed, landed state, flight mode, position). A second flight uses
+the action plugin alone: takeoff, goto_location, land (MAVSDK switches a non-PX4 autopilot to
+OFFBOARD first, our guided mode).
 
 MAVSDK runs on the wall clock and the stack in lockstep as fast as it can (``speed=0``): every MAVSDK
 wait is for an event of the flight (ACKs, progress, landed state), none for a span of time, so the
@@ -34,6 +36,19 @@ MAVSDK_SERVER = Path(mavsdk.__file__).parent / "bin" / "mavsdk_server"
 SIDE_M, ALT_M, SPEED_MPS = 10.0, 5.0, 2.0
 CORNERS_NE_M = [(0.0, 0.0), (SIDE_M, 0.0), (SIDE_M, SIDE_M), (0.0, SIDE_M)]  # ends 10 m east of home
 STEP_TIMEOUT_S = 60.0
+GOTO_NE_M = (4.0, 3.0)  # 5 m from home
+ACCEPTANCE_RADIUS_M = 0.5  # NAV_ACC_RAD
+
+
+async def healthy_home(drone: System) -> tuple[float, float, float]:
+    """Wait until MAVSDK finds the vehicle healthy and armable; its home (lat deg, lon deg, alt m AMSL)."""
+    await first(
+        drone.telemetry.health(),
+        lambda h: h.is_global_position_ok and h.is_home_position_ok and h.is_armable,
+        STEP_TIMEOUT_S, "healthy, armable vehicle",
+    )
+    home = await first(drone.telemetry.home(), lambda h: not math.isnan(h.latitude_deg), 10, "home")
+    return home.latitude_deg, home.longitude_deg, home.absolute_altitude_m
 
 
 @asynccontextmanager
@@ -139,3 +154,53 @@ def test_mavsdk_flies_a_square_returns_to_launch_lands_and_disarms(tmp_path: Pat
     asyncio.run(scenario())
     assert leftover_processes(tmp_path) == []
     assert processes_mentioning(api_link) == []  # mavsdk_server
+
+
+def test_mavsdk_action_takeoff_goto_location_and_land(tmp_path: Path) -> None:
+    async def scenario() -> None:
+        stack = Stack(tmp_path, controller="mpc", speed=0)
+        async with stack, mavsdk_on(stack.api_port, tmp_path) as drone:
+            origin = await healthy_home(drone)
+            takeoff_alt_m = await drone.action.get_takeoff_altitude()  # MIS_TAKEOFF_ALT, 5 m
+            track = Track(drone)
+            try:
+                # WHEN MAVSDK arms and takes off, THEN the vehicle climbs to the takeoff altitude in OFFBOARD
+                await drone.action.arm()
+                await drone.action.takeoff()
+                await first(
+                    drone.telemetry.position(), lambda p: p.relative_altitude_m > takeoff_alt_m - 0.25,
+                    STEP_TIMEOUT_S, "takeoff altitude",
+                )
+                mode = await first(drone.telemetry.flight_mode(), lambda m: True, 10, "flight mode")
+                assert mode == FlightMode.OFFBOARD
+
+                # WHEN it goes to a point 5 m away at the same altitude, THEN it gets within NAV_ACC_RAD
+                target = np.array([*GOTO_NE_M, -takeoff_alt_m])
+                lat_deg, lon_deg, alt_m = ned_to_geodetic(target, *origin)
+                await drone.action.goto_location(lat_deg, lon_deg, alt_m, 0.0)
+                arrived = await first(
+                    drone.telemetry.position_velocity_ned(),
+                    lambda p: math.hypot(p.position.north_m - target[0], p.position.east_m - target[1])
+                    < ACCEPTANCE_RADIUS_M and abs(p.velocity.north_m_s) + abs(p.velocity.east_m_s) < 0.2,
+                    STEP_TIMEOUT_S, "the go-to point",
+                )
+                assert abs(-arrived.position.down_m - takeoff_alt_m) < 0.5
+
+                # WHEN it lands, THEN the vehicle comes down there and disarms
+                await drone.action.land()
+                await first(drone.telemetry.armed(), lambda armed: not armed, STEP_TIMEOUT_S, "disarm")
+                landed = await first(drone.telemetry.landed_state(), lambda s: True, 10, "landed state")
+                position = await first(drone.telemetry.position(), lambda p: True, 10, "position")
+            finally:
+                await track.stop()
+
+            assert landed == LandedState.ON_GROUND
+            north_m, east_m, _ = geodetic_to_ned(position.latitude_deg, position.longitude_deg, 0.0, *origin)
+            assert math.hypot(north_m - target[0], east_m - target[1]) < 1.0
+            assert abs(position.relative_altitude_m) < 0.5
+            after_arming = track.modes[track.modes.index(FlightMode.OFFBOARD) :]
+            assert after_arming == [FlightMode.OFFBOARD, FlightMode.LAND]
+            assert -np.array(track.positions_ned_m)[:, 2].min() < takeoff_alt_m + 0.5  # no climb overshoot
+
+    asyncio.run(scenario())
+    assert leftover_processes(tmp_path) == []

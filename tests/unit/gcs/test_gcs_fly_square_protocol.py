@@ -22,7 +22,7 @@ from flightkit.frames import geodetic_to_ned
 from flightkit.transport import mavlink
 from gcs.fly_square import Outcome, SquareOptions, fly_and_log
 from gcs.progress import Progress
-from tests.unit.gcs.gcs_vehicle_peer import VehiclePeer
+from tests.unit.gcs.gcs_vehicle_peer import PeerParam, VehiclePeer
 
 pytestmark = pytest.mark.timeout(60)
 HOME = (47.397742, 8.545594, 488.0)
@@ -30,12 +30,13 @@ Flown = tuple[Outcome, VehiclePeer, str]
 
 
 def fly(
-    out: Path, controller: str | None = "pid", timeout_s: float = 20.0, start_at_s: float = 20.0, **peer: Any
+    out: Path, controller: str | None = "pid", timeout_s: float = 20.0, start_at_s: int = 20, **peer: Any
 ) -> Flown:
     """Run fly-square against a fresh peer (the GCS connects out to the peer's port)."""
 
     async def scenario() -> Flown:
         vehicle = VehiclePeer(LinkAddress("udpin", "127.0.0.1", 0), home=HOME, **peer)
+        vehicle.params["MIS_LAUNCH_GRID"] = PeerParam(0.0, mavlink.MAV_PARAM_TYPE_REAL32, 0.0, 10.0)
         await vehicle.start()
         connect = f"udpout:127.0.0.1:{vehicle.link.local_port}"
         opts = SquareOptions(
@@ -89,25 +90,32 @@ def test_upload_refusal_names_the_mission_result(tmp_path: Path) -> None:
 def test_link_lost_after_the_start_is_reported(tmp_path: Path) -> None:
     outcome, peer, _ = fly(tmp_path, controller=None, silence_after=mavlink.MAV_CMD_MISSION_START)
     assert outcome.message == "link lost: no heartbeat from system 1 for 0.5 s"
-    assert not peer.of_type("PARAM_SET")  # no --controller: CTRL_TYPE only read
+    assert all(m.param_id != "CTRL_TYPE" for m in peer.of_type("PARAM_SET"))  # no --controller: only read
 
 
-def test_the_mission_starts_at_the_chosen_vehicle_time(tmp_path: Path) -> None:
-    # GIVEN a vehicle that has just booted (its clock at 0 s)
-    outcome, peer, _ = fly(tmp_path, timeout_s=2.5, start_at_s=1.0, boot_s=0.0)
-    assert outcome.message == "timeout: 2.5 s passed while flying the mission"
-    # THEN it is armed half a second before and the mission started once its clock reads 1 s
+def test_a_fixed_start_sets_the_launch_grid_and_starts_mid_cell(tmp_path: Path) -> None:
+    # GIVEN a vehicle that has just booted (its clock at 0 s) and --start-at 2
+    outcome, peer, _ = fly(tmp_path, timeout_s=3.0, start_at_s=2, boot_s=0.0)
+    assert outcome.message == "timeout: 3 s passed while flying the mission"
+    # THEN the launch grid is 1 s, the vehicle is armed at 0.5 s and the mission started at 1.5 s, so
+    # that the vehicle climbs at its next whole second, 2 s, whatever this station's reaction time
+    assert peer.params["MIS_LAUNCH_GRID"].value == 1.0
     at_s = {
         msg.command: t_s
         for msg, t_s in zip(peer.received, peer.received_at_s, strict=True)
         if msg.get_type() == "COMMAND_LONG"
     }
-    assert 0.5 <= at_s[mavlink.MAV_CMD_COMPONENT_ARM_DISARM] < 1.0
-    assert 1.0 <= at_s[mavlink.MAV_CMD_MISSION_START] < 1.2
-    # AND the summary says when the mission started
+    assert 0.5 <= at_s[mavlink.MAV_CMD_COMPONENT_ARM_DISARM] < 0.7
+    assert 1.5 <= at_s[mavlink.MAV_CMD_MISSION_START] < 1.7
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["start_at_s"] == 1.0
-    assert 1.0 <= summary["start_vehicle_time_s"] < 1.2
+    assert (summary["start_at_s"], summary["launch_grid_s"]) == (2, 1.0)
+    assert 1.5 <= summary["start_acked_vehicle_time_s"] < 2.0
+
+
+def test_start_at_zero_starts_at_once_without_a_grid(tmp_path: Path) -> None:
+    outcome, peer, shown = fly(tmp_path, timeout_s=1.5, start_at_s=0)
+    assert outcome.message == "timeout: 1.5 s passed while flying the mission"
+    assert peer.params["MIS_LAUNCH_GRID"].value == 0.0 and "may not repeat" not in shown
 
 
 def test_timeout_names_what_was_awaited(tmp_path: Path) -> None:

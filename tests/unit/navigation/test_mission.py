@@ -4,6 +4,7 @@ speed changes, ground start without a takeoff item, hold after the last item, la
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -125,6 +126,27 @@ def test_takeoff_climbs_where_the_vehicle_stands_then_flies_over_the_takeoff_ite
     (took_off_s, _, _), (corner_s, _, _) = tracked.reach_log[0], tracked.reach_log[1]
     leg1 = np.array([p for t, p, _, _ in tracked.log if took_off_s < t < corner_s])
     assert np.abs(leg1[:, 1]).max() < 1e-6  # east of the line north: none
+
+
+def test_with_a_launch_grid_a_start_anywhere_in_the_cell_flies_the_same_mission(
+    make_vehicle: Callable[..., IdealVehicle],
+) -> None:
+    # GIVEN MIS_LAUNCH_GRID 1 s and two vehicles whose missions start at 3.1 s and 3.9 s
+    paths = []
+    for start_s in (3.1, 3.9):
+        vehicle = make_vehicle(launch_grid_s=1.0)
+        c = vehicle.commander
+        c.set_mission(square_mission())
+        c.arm()
+        vehicle.run_for(start_s - vehicle.t_s)
+        assert c.start_mission().accepted
+        # THEN each idles on the ground until 4 s of vehicle time
+        vehicle.run_for(4.0 - vehicle.t_s)
+        assert c.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND and not vehicle.pos_ned_m.any()
+        vehicle.run_for(6.0)
+        paths.append(np.array([p for t, p, _, _ in vehicle.log if t >= 4.0]))
+    # AND both fly the same path at the same instants
+    assert paths[0][-1][2] < -4.0 and np.array_equal(paths[0], paths[1])
 
 
 def test_after_the_last_item_the_vehicle_holds_position(tracked: IdealVehicle) -> None:

@@ -19,6 +19,7 @@ def test_custom_mode_is_px4s_encoding() -> None:
     assert modes.POSCTL.custom_mode == 3 << 16
     assert modes.LOITER.custom_mode == (4 << 16) | (3 << 24)
     assert modes.RTL.custom_mode == (4 << 16) | (5 << 24)
+    assert modes.OFFBOARD.custom_mode == 6 << 16
 
 
 @pytest.mark.parametrize("mode", sorted(modes.SUPPORTED_MODES))
@@ -36,6 +37,7 @@ def test_custom_mode_round_trips(mode: FlightMode) -> None:
         ((CUSTOM, 4.0, 2.0), modes.TAKEOFF),
         ((CUSTOM, 3.0, 0.0), modes.POSCTL),
         ((CUSTOM, 3.0, math.nan), modes.POSCTL),
+        ((1.0, 6.0, 0.0), modes.OFFBOARD),  # as MAVSDK sends Offboard before a takeoff or a go-to
     ],
 )
 def test_do_set_mode_decodes_main_and_sub_mode(
