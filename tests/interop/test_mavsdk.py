@@ -18,6 +18,7 @@ import math
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
 import mavsdk
 import numpy as np
@@ -95,6 +96,14 @@ class Track:
         await asyncio.gather(*self._tasks, return_exceptions=True)
 
 
+async def touchdown(drone: System) -> tuple[LandedState, Any]:
+    """Wait for the disarm that ends a landing; MAVSDK's landed state and position then."""
+    await first(drone.telemetry.armed(), lambda armed: not armed, STEP_TIMEOUT_S, "disarm")
+    landed = await first(drone.telemetry.landed_state(), lambda s: True, 10, "landed state")
+    position = await first(drone.telemetry.position(), lambda p: True, 10, "position")
+    return landed, position
+
+
 def test_mavsdk_flies_a_square_returns_to_launch_lands_and_disarms(tmp_path: Path) -> None:
     api_link = ""
 
@@ -135,9 +144,7 @@ def test_mavsdk_flies_a_square_returns_to_launch_lands_and_disarms(tmp_path: Pat
 
                 # WHEN it commands a return to launch, THEN the vehicle comes home, lands and disarms
                 await drone.action.return_to_launch()
-                await first(drone.telemetry.armed(), lambda armed: not armed, STEP_TIMEOUT_S, "disarm")
-                landed = await first(drone.telemetry.landed_state(), lambda s: True, 10, "landed state")
-                position = await first(drone.telemetry.position(), lambda p: True, 10, "position")
+                landed, position = await touchdown(drone)
             finally:
                 await track.stop()
 
@@ -188,9 +195,7 @@ def test_mavsdk_action_takeoff_goto_location_and_land(tmp_path: Path) -> None:
 
                 # WHEN it lands, THEN the vehicle comes down there and disarms
                 await drone.action.land()
-                await first(drone.telemetry.armed(), lambda armed: not armed, STEP_TIMEOUT_S, "disarm")
-                landed = await first(drone.telemetry.landed_state(), lambda s: True, 10, "landed state")
-                position = await first(drone.telemetry.position(), lambda p: True, 10, "position")
+                landed, position = await touchdown(drone)
             finally:
                 await track.stop()
 
