@@ -149,6 +149,16 @@ def test_with_a_launch_grid_a_start_anywhere_in_the_cell_flies_the_same_mission(
     assert paths[0][-1][2] < -4.0 and np.array_equal(paths[0], paths[1])
 
 
+def test_a_takeoff_item_flown_in_the_air_goes_to_its_position_and_altitude(hovering: IdealVehicle) -> None:
+    # GIVEN a vehicle hovering at 5 m over home WHEN a mission starts with a takeoff item 3 m north, 8 m up
+    c = hovering.commander
+    c.set_mission([mission_item(0, TAKEOFF, (3.0, 0.0, -8.0)), mission_item(1, WP, (3.0, 4.0, -8.0))])
+    assert c.start_mission().accepted
+    hovering.run_until(lambda: 0 in hovering.reached(), timeout_s=20.0)
+    # THEN the takeoff item is reached over its own position, at its altitude
+    assert hovering.pos_ned_m == pytest.approx([3.0, 0.0, -8.0], abs=0.05)
+
+
 def test_after_the_last_item_the_vehicle_holds_position(tracked: IdealVehicle) -> None:
     c = tracked.commander
     c.set_mission([mission_item(0, TAKEOFF, (0, 0, -5.0)), mission_item(1, WP, (8.0, 4.0, -6.0))])
