@@ -69,23 +69,21 @@ class SensorChannel:
 
     def timed_out(self, now_us: int, timeout_s: float) -> bool:
         """True if no usable sample arrived for longer than ``timeout_s`` before ``now_us``."""
-        return self.last_rx_us is None or now_us - self.last_rx_us > timeout_s * USEC_PER_S
+        return self._timed_out_us(now_us, timeout_s * USEC_PER_S)
 
     def failing(self, now_us: int, fail_time_s: float) -> bool:
         """True if every gated sample was rejected for at least ``fail_time_s`` before ``now_us``."""
-        return (
-            self._rejecting_since_us is not None
-            and now_us - self._rejecting_since_us >= fail_time_s * USEC_PER_S
-        )
+        return self._failing_us(now_us, fail_time_s * USEC_PER_S)
 
     def ok(self, now_us: int, timeout_us: float, fail_time_us: float) -> bool:
         """Neither timed out nor failing at ``now_us`` (limits in µs): the per-frame health check."""
-        last_rx_us, since_us = self.last_rx_us, self._rejecting_since_us
-        return (
-            last_rx_us is not None
-            and now_us - last_rx_us <= timeout_us
-            and (since_us is None or now_us - since_us < fail_time_us)
-        )
+        return not self._timed_out_us(now_us, timeout_us) and not self._failing_us(now_us, fail_time_us)
+
+    def _timed_out_us(self, now_us: int, timeout_us: float) -> bool:
+        return self.last_rx_us is None or now_us - self.last_rx_us > timeout_us
+
+    def _failing_us(self, now_us: int, fail_time_us: float) -> bool:
+        return self._rejecting_since_us is not None and now_us - self._rejecting_since_us >= fail_time_us
 
     def snapshot(self, now_us: int, timeout_s: float, fail_time_s: float) -> ChannelHealth:
         """The channel's status at ``now_us``."""
