@@ -153,26 +153,28 @@ class Telemetry:
         landed_state = self.core.commander.landed_state
         return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed_state)
 
-    def home_position(self) -> M.MAVLink_home_position_message | None:
-        """Home (the local NED origin); None before the first GPS fix."""
+    def _home_int(self) -> tuple[int, int, int] | None:
+        """Home as MAVLink sends it: latitude, longitude (degE7) and altitude (mm AMSL); None before
+        the first GPS fix."""
         home = self.core.commander.home
         if home is None:
             return None
         lat, lon, alt = home
+        return round(lat * 1e7), round(lon * 1e7), round(alt * 1000)
+
+    def home_position(self) -> M.MAVLink_home_position_message | None:
+        """Home (the local NED origin); None before the first GPS fix."""
+        home = self._home_int()
+        if home is None:
+            return None
         return M.MAVLink_home_position_message(
-            round(lat * 1e7), round(lon * 1e7), round(alt * 1000), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
-            0.0, 0.0, 0.0, self.core.state.time_us,
+            *home, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.core.state.time_us
         )
 
     def gps_global_origin(self) -> M.MAVLink_gps_global_origin_message | None:
         """The EKF's origin (= home), on request only; None before the first GPS fix."""
-        home = self.core.commander.home
-        if home is None:
-            return None
-        lat, lon, alt = home
-        return M.MAVLink_gps_global_origin_message(
-            round(lat * 1e7), round(lon * 1e7), round(alt * 1000), self.core.state.time_us
-        )
+        home = self._home_int()
+        return None if home is None else M.MAVLink_gps_global_origin_message(*home, self.core.state.time_us)
 
     def attitude_target(self) -> M.MAVLink_attitude_target_message | None:
         """The controller output: desired attitude, body rates (rad/s), thrust (0…1 of max)."""

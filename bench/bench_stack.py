@@ -410,16 +410,20 @@ def _part_of(frames: list[str]) -> str:
 
 
 # ------------------------------------------------------------------------------------------ report
+def _cpu_text(cpu: dict[str, Any] | None, names: tuple[str, ...]) -> str:
+    """``sitl / autopilot / …`` CPU ms (user + system) per simulated second, ``-`` where unknown."""
+    cpu = cpu or {}
+    return " / ".join(
+        f"{c['user_ms_per_sim_s'] + c['sys_ms_per_sim_s']:.0f}" if (c := cpu.get(n)) else "-" for n in names
+    )
+
+
 def _print_tables(result: dict[str, Any]) -> None:
     print(f"\nfull stack, lockstep, unthrottled ({result['cpus']} CPUs, load {result['load_avg_start']})")
     print(f"{'controller':<11}{'flight RTF':>11}{'whole RTF':>10}{'flight sim/wall s':>19}"
           f"{'whole sim/wall s':>18}   CPU ms per sim s: sitl / autopilot / gcs   other load (CPUs)")
     for f in result["flights"]:
-        cpu = f["cpu_per_sim_s"] or {}
-        cpu_text = " / ".join(
-            f"{c['user_ms_per_sim_s'] + c['sys_ms_per_sim_s']:.0f}" if (c := cpu.get(n)) else "-"
-            for n in ("sitl", "autopilot", "gcs")
-        )
+        cpu_text = _cpu_text(f["cpu_per_sim_s"], ("sitl", "autopilot", "gcs"))
         print(f"{f['controller']:<11}{f['flight_rtf']:>11}{f['whole_run_rtf']:>10}"
               f"{f['flight_sim_s']:>9.1f}/{f['flight_wall_s']:<9.1f}"
               f"{f['whole_run_sim_s']:>8.1f}/{f['whole_run_wall_s']:<9.1f}   {cpu_text:<26}"
@@ -430,11 +434,7 @@ def _print_tables(result: dict[str, Any]) -> None:
         print(f"{'controller':<11}{'IMU/physics Hz':>15}{'ground RTF':>11}{'hover RTF':>10}"
               "   hover CPU ms per sim s: sitl / autopilot   other load (CPUs)")
         for r in result["no_gcs"]:
-            cpu = r["hover"]["cpu_per_sim_s"] or {}
-            cpu_text = " / ".join(
-                f"{c['user_ms_per_sim_s'] + c['sys_ms_per_sim_s']:.0f}" if (c := cpu.get(n)) else "-"
-                for n in ("sitl", "autopilot")
-            )
+            cpu_text = _cpu_text(r["hover"]["cpu_per_sim_s"], ("sitl", "autopilot"))
             rates = f"{r['imu_rate_hz']:g}/{r['physics_rate_hz']:g}"
             ground, hover = r["ground"]["rtf"], r["hover"]["rtf"]
             other = r["hover"]["other_load_cpus"]

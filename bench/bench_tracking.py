@@ -46,6 +46,7 @@ import numpy as np
 from autopilot.app import CONFIG_CLASSES as AUTOPILOT_CONFIGS
 from autopilot.paramspec import specs_of
 from autopilot.services.params import ParamStore
+from gcs.metrics import METRICS
 from launcher.process import ComponentError
 from launcher.stack import Stack
 
@@ -65,32 +66,22 @@ CONDITIONS: dict[str, list[str]] = {
 DEFAULT_CONDITIONS = ("nominal", "mass+20", "mass-20", "inertia+20", "inertia-20", "wind3")
 CONTROLLERS = ("mpc", "pid")
 
-METRICS: tuple[tuple[str, str], ...] = (
-    ("takeoff_rise_time_s", "takeoff rise time to 95 % (s)"),
-    ("takeoff_overshoot_pct", "takeoff overshoot (%)"),
-    ("takeoff_settling_time_2pct_s", "takeoff settling ±2 % (s)"),
-    ("takeoff_settling_time_5pct_s", "takeoff settling ±5 % (s)"),
-    ("cross_track_straight_rmse_m", "cross-track RMSE, straight legs (m)"),
-    ("cross_track_straight_max_m", "cross-track max, straight legs (m)"),
-    ("est_cross_track_straight_rmse_m", "est. cross-track RMSE, straight legs (m)"),
-    ("est_cross_track_straight_max_m", "est. cross-track max, straight legs (m)"),
-    ("alt_legs_rmse_m", "altitude RMSE on the legs (m)"),
-    ("ekf_pos_rmse_m", "EKF position error RMSE (m)"),
-    ("ekf_att_rmse_deg", "EKF attitude error RMSE (°)"),
+TABLE_KEYS = (
+    "takeoff_rise_time_s", "takeoff_overshoot_pct", "takeoff_settling_time_2pct_s",
+    "takeoff_settling_time_5pct_s", "cross_track_straight_rmse_m", "cross_track_straight_max_m",
+    "est_cross_track_straight_rmse_m", "est_cross_track_straight_max_m", "alt_legs_rmse_m",
+    "ekf_pos_rmse_m", "ekf_att_rmse_deg",
 )
-"""The table's rows: the brief's figures, all as summary.json gives them."""
+"""The table's rows: the brief's figures, all as summary.json gives them (labels: gcs.metrics.METRICS)."""
 
-DIAGNOSTICS: tuple[tuple[str, str], ...] = (
-    ("est_ref_lateral_straight_rmse_m", "est. minus reference across the leg, RMSE (m)"),
-    ("est_alt_legs_rmse_m", "est. altitude RMSE on the legs (m)"),
-    ("est_takeoff_rise_time_s", "est. takeoff rise time (s)"),
-    ("est_takeoff_overshoot_pct", "est. takeoff overshoot (%)"),
-    ("est_takeoff_settling_time_2pct_s", "est. takeoff settling ±2 % (s)"),
-    ("ekf_pos_horizontal_rmse_m", "EKF horizontal error RMSE (m)"),
-    ("ekf_pos_vertical_rmse_m", "EKF vertical error RMSE (m)"),
-    ("tilt_rate_straight_rms_dps", "roll/pitch rate RMS, straight legs (°/s)"),
+DIAGNOSTIC_KEYS = (
+    "est_ref_lateral_straight_rmse_m", "est_alt_legs_rmse_m", "est_takeoff_rise_time_s",
+    "est_takeoff_overshoot_pct", "est_takeoff_settling_time_2pct_s", "ekf_pos_horizontal_rmse_m",
+    "ekf_pos_vertical_rmse_m", "tilt_rate_straight_rms_dps",
 )
 """Rows that explain the table: what the controller saw, what the EKF added, what tracking cost."""
+
+LABELS = {m.key: m.label for m in METRICS}
 
 NOMINAL_GAIN = 0.30
 """Issue #7: in nominal conditions the MPC's estimated straight-leg cross-track RMSE is at least this
@@ -201,7 +192,7 @@ def stats(records: list[dict[str, Any]], key: str) -> dict[str, float | int | No
 
 def condition_stats(runs: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, dict[str, Any]]]:
     """{controller: {metric: stats}} for every table and diagnostic row."""
-    keys = [k for k, _ in (*METRICS, *DIAGNOSTICS)]
+    keys = [*TABLE_KEYS, *DIAGNOSTIC_KEYS]
     return {c: {k: stats(records, k) for k in keys} for c, records in runs.items()}
 
 
@@ -285,11 +276,11 @@ def print_condition(name: str, by_ctrl: dict[str, dict[str, dict[str, Any]]]) ->
     ctrls = list(by_ctrl)
     header = ["metric", *(c.upper() for c in ctrls)] + (["MPC/PID"] if {"mpc", "pid"} <= set(ctrls) else [])
     rows = []
-    for key, label in (*METRICS, ("", ""), *DIAGNOSTICS):
+    for key in (*TABLE_KEYS, "", *DIAGNOSTIC_KEYS):
         if not key:
             rows.append(["(diagnostics)"] + [""] * (len(header) - 1))
             continue
-        row = [label, *(_cell(by_ctrl[c][key], _digits(key)) for c in ctrls)]
+        row = [LABELS[key], *(_cell(by_ctrl[c][key], _digits(key)) for c in ctrls)]
         if "MPC/PID" in header:
             a, b = by_ctrl["mpc"][key]["mean"], by_ctrl["pid"][key]["mean"]
             row.append(_fmt(a / b, 2) if a is not None and b else "–")

@@ -166,8 +166,12 @@ def samples(log: FlightLog, time_column: str, columns: list[str]) -> Samples:
     rows, time_s = rows[order], time_s[order]
     keep = np.concatenate(([True], np.diff(time_s) > 0)) if len(time_s) else np.zeros(0, dtype=bool)
     rows, time_s = rows[keep], time_s[keep]
-    values = np.column_stack([log[c][rows] for c in columns]) if len(rows) else np.zeros((0, len(columns)))
-    return Samples(rows, time_s, values)
+    return Samples(rows, time_s, _values_at(log, rows, columns))
+
+
+def _values_at(log: FlightLog, rows: np.ndarray, columns: list[str]) -> np.ndarray:
+    """``columns`` of ``rows`` (n, k): the other fields of a message whose samples are already known."""
+    return np.column_stack([log[c][rows] for c in columns]) if len(rows) else np.zeros((0, len(columns)))
 
 
 def _position_samples(log: FlightLog, prefix: str, time_column: str) -> Samples:
@@ -284,7 +288,7 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
     truth_step, est_step = step(truth), step(est)
     truth_xte, truth_straight = cross_track(truth)
     # roll and pitch rates come in the same message as the true position: the same samples
-    rates = samples(log, "truth_time_s", ["truth_p_radps", "truth_q_radps"]).values[legs[truth.rows]]
+    rates = _values_at(log, truth.rows, ["truth_p_radps", "truth_q_radps"])[legs[truth.rows]]
     tilt_rate = np.linalg.norm(rates[truth_straight], axis=1)
     est_xte, est_straight = cross_track(est)
     on_legs_est = legs[est.rows]
@@ -292,7 +296,7 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
 
     armed_est = armed[est.rows]
     pos_err = est.values[armed_est] - interpolate_at(est.time_s[armed_est], truth.time_s, truth.values)
-    att_err = _attitude_error_rad(log)
+    att_err = _attitude_error_rad(log, truth)
     armed_times = log.time_s[armed]
     return {
         "armed_time_s": float(armed_times[-1] - armed_times[0]) if armed_times.size > 1 else None,
@@ -325,13 +329,14 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
     }
 
 
-def _attitude_error_rad(log: FlightLog) -> np.ndarray:
-    """Attitude error angle at each estimated-attitude sample while armed, truth interpolated to it."""
+def _attitude_error_rad(log: FlightLog, truth: Samples) -> np.ndarray:
+    """Attitude error angle at each estimated-attitude sample while armed, truth (the samples of the
+    true position, which carry the true attitude too) interpolated to it."""
     names = ("roll_rad", "pitch_rad", "yaw_rad")
-    truth = samples(log, "truth_time_s", [f"truth_{n}" for n in names])
+    truth_euler = _values_at(log, truth.rows, [f"truth_{n}" for n in names])
     est = samples(log, "est_att_time_s", [f"est_{n}" for n in names])
     armed = log["armed"][est.rows] == 1
-    truth_q = interpolate_quats(est.time_s[armed], truth.time_s, attitude_quats(truth.values))
+    truth_q = interpolate_quats(est.time_s[armed], truth.time_s, attitude_quats(truth_euler))
     return angle_between_rad(attitude_quats(est.values[armed]), truth_q)
 
 

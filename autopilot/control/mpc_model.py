@@ -198,16 +198,18 @@ class MassEstimator:
 
     def to_nominal(self, u_mps2: np.ndarray) -> np.ndarray:
         """The acceleration to ask the nominal-mass thrust vector for, so that ``u_mps2`` is realised."""
-        out = np.array(u_mps2, dtype=float)
-        out[2] -= GRAVITY_MPS2
-        out *= self.ratio
-        out[2] += GRAVITY_MPS2
-        return out
+        return _scale_specific_force(u_mps2, self.ratio, 1.0)
 
     def from_nominal(self, a_mps2: np.ndarray) -> np.ndarray:
         """The acceleration realised by a nominal-mass command ``a_mps2`` (the inverse of ``to_nominal``)."""
-        out = np.array(a_mps2, dtype=float)
-        out[2] -= GRAVITY_MPS2
-        out /= self.ratio
-        out[2] += GRAVITY_MPS2
-        return out
+        return _scale_specific_force(a_mps2, 1.0, self.ratio)
+
+
+def _scale_specific_force(acc_ned_mps2: np.ndarray, times: float, over: float) -> np.ndarray:
+    """``g e_z + (acc − g e_z) · times / over`` (m/s², NED; new array): the specific force scaled."""
+    out = np.array(acc_ned_mps2, dtype=float)
+    out[2] -= GRAVITY_MPS2
+    out *= times
+    out /= over
+    out[2] += GRAVITY_MPS2
+    return out

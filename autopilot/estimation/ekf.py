@@ -40,7 +40,7 @@ from autopilot.estimation.health import USEC_PER_S, EkfHealth, SensorChannel, in
 from autopilot.estimation.measurements import heading_innovation, heading_jacobian
 from autopilot.estimation.output_predictor import OutputPredictor
 from autopilot.topics import BaroSample, EstimatedState, GpsSample, ImuSample, MagSample
-from flightkit.frames import quat_to_rotmat
+from flightkit.frames import quat_to_rotmat, skew
 
 UNAIDED_POS_STD_M = 10.0
 """Position uncertainty from alignment until the first GPS fix resets it."""
@@ -51,6 +51,7 @@ COVARIANCE_PERIOD_S = 0.02
 """The covariance is predicted once this much IMU time has accumulated (and before every fusion)."""
 
 _ATT_ACCEL_BIAS = np.r_[ATT, ACCEL_BIAS]
+_EYE3 = np.eye(3)
 _GPS_ROWS = range(0, 6)  # rows of the stacked measurement: GPS position, GPS velocity, baro, mag
 _BARO_ROW = 6
 _MAG_ROW = 7
@@ -463,9 +464,8 @@ class NavigationEkf:
         rows = tuple(self._rows)
         h_mat = self._h_of_rows.get(rows)
         if h_mat is None:
-            h_mat = self._h_of_rows[rows] = self._h_all[list(rows)]
-        index = list(rows)
-        self._fuse(self._innov_all[index], h_mat, np.diag(self._var_all[index]))
+            h_mat = self._h_of_rows[rows] = self._h_all[self._rows]
+        self._fuse(self._innov_all[self._rows], h_mat, np.diag(self._var_all[self._rows]))
 
     def _fuse(self, innovation: np.ndarray, h_mat: np.ndarray, r_mat: np.ndarray) -> None:
         """filterpy update with an innovation, then inject δx and reset it (attitude: reset Jacobian)."""
@@ -475,9 +475,7 @@ class NavigationEkf:
         dx = kf.x
         self._nominal.inject(dx)
         self._output.absorb(dx[POS], dx[VEL])
-        # global attitude error: δθ⁺ ≈ (I + ½[δθ̂]×) δθ − δθ̂
-        hx, hy, hz = (0.5 * dx[ATT]).tolist()
-        g_mat = np.array([[1.0, -hz, hy], [hz, 1.0, -hx], [-hy, hx, 1.0]])
+        g_mat = _EYE3 + skew(0.5 * dx[ATT])  # global attitude error: δθ⁺ ≈ (I + ½[δθ̂]×) δθ − δθ̂
         p_mat = kf.P
         p_mat[ATT, :] = g_mat @ p_mat[ATT, :]
         p_mat[:, ATT] = p_mat[:, ATT] @ g_mat.T

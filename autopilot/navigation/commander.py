@@ -118,8 +118,7 @@ class Commander:
             time_us, float(v[2]), math.hypot(float(v[0]), float(v[1])), height_m, thrust_fraction
         )
         if not self._armed:
-            self._queue.reset_hold(self._pos, t_s)
-            self._queue.yaw_rad = euler_from_quat(state.quat_wxyz)[2]
+            self._hold_where_estimated(t_s, state)
             return
         if self._pending_launch is not None:
             self._wait_for_launch(t_s, state)
@@ -431,8 +430,12 @@ class Commander:
             self._pending_launch = None
             self._launch_mission(index, on_grid=False)
         else:
-            self._queue.reset_hold(self._pos, t_s)
-            self._queue.yaw_rad = euler_from_quat(state.quat_wxyz)[2]
+            self._hold_where_estimated(t_s, state)
+
+    def _hold_where_estimated(self, t_s: float, state: EstimatedState) -> None:
+        """On the ground, not launched: the reference is wherever and however the estimate says it stands."""
+        self._queue.reset_hold(self._pos, t_s)
+        self._queue.yaw_rad = euler_from_quat(state.quat_wxyz)[2]
 
     def _launch_mission(self, index: int, on_grid: bool = True) -> None:
         """Fly the mission from item ``index``: from the ground (at the next MIS_LAUNCH_GRID instant while

@@ -31,6 +31,12 @@ from flightkit.transport import MavlinkUdp, mavlink
 MessageBuilder = Callable[[], mavlink.MAVLink_message | list[mavlink.MAVLink_message] | None]
 
 
+def _built(builder: MessageBuilder) -> list[mavlink.MAVLink_message]:
+    """What ``builder`` has to send now, as a list (empty when it has nothing)."""
+    built = builder()
+    return built if isinstance(built, list) else [] if built is None else [built]
+
+
 @dataclass
 class _Stream:
     builder: MessageBuilder
@@ -70,11 +76,7 @@ class StreamScheduler:
         with self._links.batch():
             for stream in self._streams.values():
                 if stream.schedule.due(now_us):
-                    msg = stream.builder()
-                    if isinstance(msg, list):
-                        for each in msg:
-                            self._links.send(each)
-                    elif msg is not None:
+                    for msg in _built(stream.builder):
                         self._links.send(msg)
         self._next_due_us = min(stream.schedule.next_us for stream in self._streams.values())
 
@@ -101,8 +103,7 @@ class StreamScheduler:
         stream = self._streams.get(msg_id)
         if stream is None:
             return CommandResult.denied()
-        built = stream.builder()
-        msgs = built if isinstance(built, list) else [] if built is None else [built]
+        msgs = _built(stream.builder)
         if not msgs:
             return CommandResult.temporarily_rejected()
         loop = asyncio.get_running_loop()
