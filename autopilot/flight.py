@@ -45,7 +45,6 @@ from autopilot.topics import (
 from flightkit.airframe import Airframe
 from flightkit.frames import euler_from_quat, quat_from_euler
 from flightkit.simclock import RateSchedule
-from flightkit.transport import mavlink
 
 log = logging.getLogger("autopilot.flight")
 
@@ -184,7 +183,7 @@ class FlightCore:
         events = commander.pop_events()
         if events:
             self.on_events(events)
-        flying = commander.armed and commander.landed_state != mavlink.MAV_LANDED_STATE_ON_GROUND
+        flying = commander.motors_engaged
         if flying and not self._flying:
             self.controller.reset(state, None)
             self.rate.reset()

@@ -41,3 +41,20 @@ def processes_mentioning(marker: str) -> list[int]:
 def root() -> Path:
     """The project's root folder."""
     return ROOT
+
+
+LOG_TAIL_LINES = 25
+"""Lines of each component log shown with a failed test."""
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]):  # type: ignore[no-untyped-def]
+    """A failed test that ran components under ``tmp_path`` shows the end of their logs (the run folder
+    is gone once CI finishes)."""
+    outcome = yield
+    report = outcome.get_result()
+    tmp_path = getattr(item, "funcargs", {}).get("tmp_path")
+    if report.failed and call.when == "call" and isinstance(tmp_path, Path):
+        for log_path in sorted(tmp_path.rglob("*.log")):
+            lines = log_path.read_text(errors="replace").splitlines()[-LOG_TAIL_LINES:]
+            report.sections.append((f"end of {log_path.relative_to(tmp_path)}", "\n".join(lines)))

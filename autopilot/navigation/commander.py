@@ -4,8 +4,8 @@ The wiring calls :meth:`Commander.update` at 50 Hz with the estimate, the health
 thrust fraction the position controller last commanded, and :meth:`Commander.reference` for the
 controllers; MAVLink command handlers call the command methods, which answer a
 :class:`~autopilot.navigation.events.CommandOutcome`; :meth:`Commander.pop_events` gives what the
-operator should hear. While armed and ``landed_state`` is ON_GROUND the wiring keeps the motors at
-idle (before takeoff, and between touchdown and the automatic disarm).
+operator should hear. While armed and not :attr:`Commander.motors_engaged` the wiring keeps the
+motors at idle (before takeoff, and between touchdown and the automatic disarm).
 """
 
 from __future__ import annotations
@@ -168,12 +168,13 @@ class Commander:
 
     @property
     def landed_state(self) -> int:
-        """MAV_LANDED_STATE: ON_GROUND, TAKEOFF (climbing from the ground), IN_AIR or LANDING."""
-        seg = self._queue.active(self._t_s)
-        if self._armed and seg.kind == SegmentKind.TAKEOFF and self._t_s < seg.end_s:
-            return mavlink.MAV_LANDED_STATE_TAKEOFF
+        """MAV_LANDED_STATE as PX4 reports it: ON_GROUND until the land detector sees lift-off, then
+        TAKEOFF (climbing from the ground), IN_AIR or LANDING."""
         if self._detector.landed:
             return mavlink.MAV_LANDED_STATE_ON_GROUND
+        if self._taking_off:
+            return mavlink.MAV_LANDED_STATE_TAKEOFF
+        seg = self._queue.active(self._t_s)
         if self._armed and seg.kind == SegmentKind.DESCENT:
             return mavlink.MAV_LANDED_STATE_LANDING
         return mavlink.MAV_LANDED_STATE_IN_AIR
@@ -358,8 +359,21 @@ class Commander:
     # ---- internals -----------------------------------------------------------------------------
 
     @property
+    def motors_engaged(self) -> bool:
+        """Armed and flying or launching: the position controller drives the motors (armed on the
+        ground otherwise, they idle)."""
+        return self._armed and not self._on_ground
+
+    @property
+    def _taking_off(self) -> bool:
+        """Armed with a takeoff climb's reference running."""
+        seg = self._queue.active(self._t_s)
+        return self._armed and seg.kind == SegmentKind.TAKEOFF and self._t_s < seg.end_s
+
+    @property
     def _on_ground(self) -> bool:
-        return self.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+        """Landed and not launching (a takeoff climb counts as leaving the ground before lift-off)."""
+        return self._detector.landed and not self._taking_off
 
     def _say(self, severity: Severity, text: str) -> None:
         self._events.append(StatusText(severity, text))
@@ -541,11 +555,14 @@ class Commander:
             self._say(Severity.INFO, "Takeoff complete")
 
     def _check_auto_disarm(self) -> None:
-        if not (self._has_flown and self._on_ground):
+        """As PX4: disarm COM_DISARM_LAND after a landing, or COM_DISARM_PRFLT after arming (or after a
+        pending launch's wait) when the vehicle never left the ground."""
+        if not self._on_ground or self._pending_launch is not None:
             self._landed_since_s = None
             return
         if self._landed_since_s is None:
             self._landed_since_s = self._t_s
-        delay_s = self._config.disarm_land_s
+        c = self._config
+        delay_s = c.disarm_land_s if self._has_flown else c.disarm_preflight_s
         if delay_s >= 0.0 and self._t_s - self._landed_since_s >= delay_s:
-            self._disarm("landed")
+            self._disarm("landed" if self._has_flown else "no takeoff")

@@ -73,6 +73,14 @@ class NavigationConfig:
     disarm_land_s: float = param(
         "COM_DISARM_LAND", 2.0, -1.0, 20.0, "s", "Delay from landing detected to disarm; negative disables"
     )
+    disarm_preflight_s: float = param(
+        "COM_DISARM_PRFLT",
+        10.0,
+        -1.0,
+        20.0,
+        "s",
+        "Delay from arming to disarm when the vehicle does not take off; negative disables",
+    )
     acceptance_radius_m: float = param(
         "NAV_ACC_RAD",
         0.5,

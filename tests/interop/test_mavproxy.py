@@ -94,7 +94,10 @@ def test_mavproxy_loads_lists_waypoints_sets_a_parameter_arms_and_sets_modes(tmp
                 await mavproxy.expect(r"refused NAV_ACC_RAD: 1000 out of range", STEP_S)
                 assert (await vehicle.params.get("NAV_ACC_RAD")).value == 1.5
 
-                # arming (once the vehicle is ready), the mission started, a PX4 mode set with `long`
+                # arming (once the vehicle is ready), the mission started, a PX4 mode set with `long`;
+                # unthrottled, the 1 Hz heartbeat awaited after arming spans ~10 s of simulated time,
+                # COM_DISARM_PRFLT's default: the operator's pace is not simulated, so it is turned off
+                await vehicle.params.set("COM_DISARM_PRFLT", -1.0)
                 await first(vehicle.telemetry.health(), lambda h: h.prearm_ok, 60, "pre-arm checks passed")
                 await mavproxy.send("arm throttle")
                 await mavproxy.expect(r"COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED", STEP_S)

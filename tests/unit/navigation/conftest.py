@@ -28,8 +28,8 @@ class IdealVehicle:
     """A kinematic vehicle that flies the reference exactly, 50 Hz, on simulated time.
 
     It cannot sink into the ground (z <= 0: pushing down it reports a low thrust fraction), idles
-    on the ground while armed and ON_GROUND, and can be held in place (``stuck``) to play a vehicle
-    that lags its reference. Its thrust fraction is what an ideal controller would command at
+    on the ground while armed with the motors not engaged, and can be held in place (``stuck``) to play
+    a vehicle that lags its reference. Its thrust fraction is what an ideal controller would command at
     thrust-to-weight 2 (hover 0.5).
     """
 
@@ -63,7 +63,7 @@ class IdealVehicle:
             self.vel_ned_mps = np.zeros(3)
             self.thrust_fraction = 0.0 if self.pos_ned_m[2] >= 0.0 else 0.5
             return
-        if c.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND:
+        if not c.motors_engaged:
             self.vel_ned_mps = np.zeros(3)
             self.thrust_fraction = IDLE_THRUST
             return

@@ -71,7 +71,10 @@ def test_takeoff_climbs_to_the_takeoff_altitude_without_overshoot_then_holds(veh
     # WHEN takeoff is commanded
     assert c.takeoff(None).accepted
     t0_s = vehicle.t_s
-    assert c.mode == modes.TAKEOFF and c.landed_state == TAKEOFF
+    assert c.mode == modes.TAKEOFF and c.motors_engaged
+    assert c.landed_state == ON_GROUND  # as PX4: until the land detector sees lift-off
+    vehicle.run_until(lambda: c.landed_state != ON_GROUND, timeout_s=2.0)
+    assert c.landed_state == TAKEOFF and vehicle.height_m > 0.0
     t95_s = vehicle.run_until(lambda: vehicle.height_m >= 0.95 * 5.0, timeout_s=4.0) - t0_s
     vehicle.run_until(lambda: c.mode == modes.LOITER, timeout_s=2.0)
     vehicle.run_for(3.0)
@@ -184,6 +187,42 @@ def test_disarm_after_landing_can_be_disabled(make_vehicle) -> None:
     assert c.disarm().accepted and not c.armed  # on the ground: no force needed
 
 
+def test_armed_without_taking_off_disarms_after_com_disarm_prflt(vehicle: IdealVehicle) -> None:
+    c = vehicle.commander
+    # WHEN the vehicle is armed and left on the ground
+    t_arm_s = vehicle.t_s
+    assert c.arm().accepted
+    t_disarm_s = vehicle.run_until(lambda: not c.armed, timeout_s=15.0) - 0.02
+    # THEN it disarms by itself COM_DISARM_PRFLT later, as PX4
+    assert t_disarm_s - t_arm_s == pytest.approx(c.config.disarm_preflight_s, abs=0.041)
+    assert "Disarmed (no takeoff)" in vehicle.texts()
+
+
+def test_land_during_a_takeoff_that_never_left_the_ground_still_disarms(vehicle: IdealVehicle) -> None:
+    c = vehicle.commander
+    c.arm()
+    vehicle.stuck = True  # the motors spin up but the vehicle has not lifted off yet
+    assert c.takeoff(None).accepted
+    vehicle.run_for(0.2)
+    assert c.landed_state == ON_GROUND and c.motors_engaged
+    # WHEN land is commanded before lift-off
+    assert c.land().accepted
+    vehicle.stuck = False
+    vehicle.run_for(0.1)
+    # THEN the motors idle and COM_DISARM_PRFLT later it disarms (no landing is ever detected)
+    assert c.armed and not c.motors_engaged
+    t_s = vehicle.t_s
+    assert vehicle.run_until(lambda: not c.armed, timeout_s=15.0) - t_s <= c.config.disarm_preflight_s
+    assert "Disarmed (no takeoff)" in vehicle.texts() and "Landing detected" not in vehicle.texts()
+
+
+def test_preflight_disarm_can_be_disabled(make_vehicle) -> None:
+    vehicle = make_vehicle(disarm_preflight_s=-1.0)
+    assert vehicle.commander.arm().accepted
+    vehicle.run_for(30.0)
+    assert vehicle.commander.armed
+
+
 def test_rtl_climbs_first_then_flies_home_then_lands_and_disarms(hovering: IdealVehicle) -> None:
     c = hovering.commander
     c.reposition(*ned_to_geodetic(np.array([20.0, 15.0, -5.0]), *HOME))
@@ -228,7 +267,7 @@ def test_mode_selected_while_disarmed_takes_effect_at_arming(vehicle: IdealVehic
     assert c.set_mode(*modes.TAKEOFF).accepted and not c.armed
     assert c.set_mode(*modes.LAND).result == "TEMPORARILY_REJECTED"
     c.arm()
-    assert c.landed_state == TAKEOFF
+    assert c.mode == modes.TAKEOFF and c.motors_engaged
     vehicle.run_until(lambda: c.mode == modes.LOITER, timeout_s=5.0)
     assert vehicle.height_m == pytest.approx(c.config.takeoff_alt_m)
 

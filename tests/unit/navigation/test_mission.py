@@ -95,7 +95,7 @@ def test_ground_start_without_takeoff_item_climbs_to_the_first_altitude_first(tr
     c.set_mission([mission_item(0, WP, (10.0, 0.0, -8.0)), mission_item(1, WP, (10.0, 10.0, -8.0))])
     c.arm()
     c.start_mission()
-    assert c.landed_state == mavlink.MAV_LANDED_STATE_TAKEOFF
+    assert c.motors_engaged
     tracked.run_until(lambda: 0 in tracked.reached(), timeout_s=20.0)
     path = np.array([p for _, p, _, _ in tracked.log])
     # THEN it climbs vertically to 8 m before it moves north

@@ -51,7 +51,7 @@ def test_takeoff_in_offboard_climbs_and_holds_without_leaving_offboard(vehicle: 
     # WHEN a NAV_TAKEOFF COMMAND_LONG with param7 = 5 arrives in OFFBOARD (MAVSDK's action.takeoff)
     ack = FlightCommands(c).takeoff(takeoff_long(5.0))
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
-    assert c.landed_state == mavlink.MAV_LANDED_STATE_TAKEOFF
+    assert c.motors_engaged
     vehicle.run_for(5.0)
     # THEN it climbs to 5 m above home, announces the end of the climb once and holds, all in OFFBOARD
     assert vehicle.height_m == pytest.approx(5.0)
