@@ -1,8 +1,8 @@
 """The autopilot process: the flight core on the HIL link, the MAVLink services on the GCS/API links.
 
 Everything runs in one asyncio loop. Control, estimation and telemetry are driven by the plant's
-frames (simulated time); the ground-station heartbeat and the data-link timeout use the wall clock,
-as a ground station lives in real time.
+frames (simulated time); the ground-station heartbeat, the data-link timeout and the offboard
+stream's timeout use the wall clock, as a ground station lives in real time.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from autopilot.services.failsafe_config import FailsafeConfig
 from autopilot.services.identity import autopilot_version_message
 from autopilot.services.links import LinkSet
 from autopilot.services.missions import MissionServer, MissionStore
+from autopilot.services.offboard import OffboardConfig, OffboardServer
 from autopilot.services.params import ParamServer, ParamStore
 from autopilot.services.statustext import StatusText
 from autopilot.services.streams import StreamScheduler
@@ -44,7 +45,7 @@ from flightkit.transport import mavlink
 
 log = logging.getLogger("autopilot")
 
-CONFIG_CLASSES = (*NAVIGATION_CONFIGS, *CONTROL_CONFIGS, EkfConfig, FailsafeConfig)
+CONFIG_CLASSES = (*NAVIGATION_CONFIGS, *CONTROL_CONFIGS, EkfConfig, FailsafeConfig, OffboardConfig)
 """Every config dataclass whose fields are parameters, in the order the parameter list shows them."""
 
 HEARTBEAT_PERIOD_S = 1.0
@@ -67,6 +68,10 @@ class Autopilot:
         self.missions = MissionStore(opts.state_dir)
         self.mission_server = MissionServer(links, self.missions, self.text)
         self.commands = CommandServer(links, self.text)
+        self.offboard = OffboardServer(
+            links, self.text, self.commander,
+            estimate=lambda: self.core.state, loss_timeout_s=lambda: self.params.get("COM_OF_LOSS_T"),
+        )
         self.streams = StreamScheduler(links)
         self.telemetry = Telemetry(self.core, links)
         self._reporting_progress = False
@@ -90,6 +95,7 @@ class Autopilot:
         self.commander.set_mission(list(self.missions.items))
         self.core.on_events = self._on_events
         self.core.gcs_link_ok = self.gcs_link_ok
+        self.core.offboard_signal_ok = self.offboard.signal_ok
 
     def _on_store_current(self, seq: int) -> None:
         """A ground station set the current item (not the commander reporting its progress)."""

@@ -72,6 +72,8 @@ class FlightCore:
         )
         self.gcs_link_ok: Callable[[], bool] = lambda: True
         """Whether a ground station still counts as connected (the app's link health; read at 50 Hz)."""
+        self.offboard_signal_ok: Callable[[], bool] = lambda: False
+        """Whether offboard setpoints still arrive (the app's offboard service; read at 50 Hz)."""
         self.on_events: Callable[[list[Event]], None] = lambda events: None
         self.state = EstimatedState(time_us=0)
         self.reference: ReferenceHorizon | None = None
@@ -133,7 +135,9 @@ class FlightCore:
         gps = self.last_gps
         gps_ok = gps is not None and gps.fix_type >= 3 and t - gps.time_us < SENSOR_TIMEOUT_US
         sensors_ok = t - self._last_baro_us < SENSOR_TIMEOUT_US and t - self._last_mag_us < SENSOR_TIMEOUT_US
-        return VehicleHealth(self.state.valid, gps_ok, sensors_ok, self.gcs_link_ok())  # valid = EKF healthy
+        return VehicleHealth(  # valid = EKF healthy
+            self.state.valid, gps_ok, sensors_ok, self.gcs_link_ok(), self.offboard_signal_ok()
+        )
 
     # -- the frame ----------------------------------------------------------------------------------
 

@@ -9,14 +9,16 @@ from dataclasses import dataclass
 class VehicleHealth:
     """Health flags the wiring fills at each commander update.
 
-    ``gcs_link_ok`` is false once the ground station's heartbeat has timed out (wall clock: the link
-    is real time); the others come from the estimator and the sensor drivers.
+    ``gcs_link_ok`` is false once the ground station's heartbeat has timed out, and
+    ``offboard_signal_ok`` while no offboard setpoint arrived for COM_OF_LOSS_T (both wall clock: the
+    links are real time); the others come from the estimator and the sensor drivers.
     """
 
     ekf_healthy: bool
     gps_fix_ok: bool
     sensors_present: bool
     gcs_link_ok: bool
+    offboard_signal_ok: bool = False
 
 
 def prearm_failures(health: VehicleHealth, home_set: bool) -> list[str]:

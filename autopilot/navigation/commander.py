@@ -15,7 +15,7 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.navigation import maneuvers, modes
+from autopilot.navigation import maneuvers, modes, offboard
 from autopilot.navigation.arming import VehicleHealth, prearm_failures
 from autopilot.navigation.config import DataLinkLossAction, LandDetectorConfig, NavigationConfig
 from autopilot.navigation.events import (
@@ -31,6 +31,7 @@ from autopilot.navigation.events import (
 from autopilot.navigation.land_detector import LandDetector, LandPhase
 from autopilot.navigation.mission_executor import Home, MissionExecutor, MissionState
 from autopilot.navigation.modes import FlightMode
+from autopilot.navigation.offboard import OffboardSetpoint
 from autopilot.navigation.reference import MotionLimits, ReferenceQueue, SegmentKind, Vec3
 from autopilot.paramspec import specs_of
 from autopilot.topics import EstimatedState, MissionItem, ReferenceHorizon
@@ -65,6 +66,10 @@ class Commander:
         self._gcs_failsafe = False
         self._guided_climb = False  # a takeoff climb flown in OFFBOARD, not yet announced complete
         self._pending_launch: tuple[int, float] | None = None  # (mission item, launch time s): see grid
+        self._dt_s = 0.0  # since the previous update
+        self._offboard_sp: OffboardSetpoint | None = None  # the newest setpoint of a stream
+        self._offboard_followed: OffboardSetpoint | None = None  # the one the reference follows now
+        self._offboard_signal = False  # setpoints arrive (COM_OF_LOSS_T, from the health flags)
 
     # ---- configuration and inputs -------------------------------------------------------------
 
@@ -93,6 +98,11 @@ class Commander:
         """(lat deg, lon deg, alt m AMSL), or None before :meth:`set_home`."""
         return self._home
 
+    def offboard_setpoint(self, sp: OffboardSetpoint) -> None:
+        """The newest setpoint of an offboard stream (SET_POSITION_TARGET_*): followed in OFFBOARD from
+        the next update on (:mod:`.offboard`), and kept for when OFFBOARD is entered."""
+        self._offboard_sp = sp
+
     def set_mission(self, items: list[MissionItem]) -> None:
         """A new mission (items 0…n-1); a mission flying now is left for a hold where the vehicle is."""
         if self._mission.state == MissionState.ACTIVE and self._armed and not self._on_ground:
@@ -108,7 +118,8 @@ class Commander:
         ``thrust_fraction`` is the collective thrust last commanded, as a fraction of the maximum.
         """
         t_s = time_us * 1e-6
-        self._t_s = t_s
+        self._dt_s, self._t_s = t_s - self._t_s, t_s
+        self._offboard_signal = health.offboard_signal_ok
         p, v = state.pos_ned_m, state.vel_ned_mps
         self._pos = (float(p[0]), float(p[1]), float(p[2]))
         self._prearm_reasons = tuple(prearm_failures(health, self._home is not None))
@@ -421,6 +432,7 @@ class Commander:
             self._mission.pause()
         self._mode = mode
         self._guided_climb = False
+        self._offboard_followed = None
         self._events.append(ModeChanged(int(mode.main), int(mode.sub), mode.custom_mode))
 
     def _launch_takeoff(self, height_m: float) -> None:
@@ -491,6 +503,7 @@ class Commander:
         self._armed = False
         self._pending_launch = None
         self._guided_climb = False
+        self._offboard_followed = None
         self._mission.pause()
         self._events.append(ArmedChanged(False))
         self._say(Severity.INFO, f"Disarmed ({why})")
@@ -509,6 +522,11 @@ class Commander:
         elif not ekf_bad and self._ekf_failsafe:
             self._ekf_failsafe = False
             self._say(Severity.INFO, "Estimator healthy again")
+        if self._offboard_followed is not None and not health.offboard_signal_ok:
+            self._offboard_followed = None
+            if flying:
+                self._say(Severity.CRITICAL, "Failsafe: offboard setpoints lost, holding")
+                self._enter_hold(modes.LOITER)
         if not health.gcs_link_ok and flying and not self._gcs_failsafe:
             self._gcs_failsafe = True
             self._datalink_lost()
@@ -545,6 +563,36 @@ class Commander:
             if self._mission.state == MissionState.COMPLETE:
                 self._say(Severity.INFO, "Mission complete")
                 self._set_mode(modes.LOITER)
+        elif self._mode == modes.OFFBOARD:
+            self._run_offboard()
+
+    def _run_offboard(self) -> None:
+        """OFFBOARD with setpoints arriving: climb from the ground to a setpoint above it, or follow the
+        newest setpoint. Without them OFFBOARD holds, and takeoff and reposition commands fly."""
+        sp = self._offboard_sp
+        if not self._armed or self._guided_climb or sp is None or not self._offboard_signal:
+            return
+        if self._on_ground:
+            height_m = sp.climb_height_m()
+            if height_m is not None:
+                self._launch_takeoff(height_m)
+            return
+        if sp.yaw_rate_rps is not None and sp.yaw_rad is None:
+            self._queue.yaw_rad = math.remainder(self._queue.yaw_rad + sp.yaw_rate_rps * self._dt_s, math.tau)
+        if sp == self._offboard_followed:
+            return
+        t_s = self._t_s
+        reference = self._queue.sample(t_s)[0]
+        if offboard.is_jump(sp, reference):
+            stop = self._queue.brake(t_s, self._limits)
+            self._queue.extend(maneuvers.goto(stop.end_ned, sp.pos_ned_m, stop.end_s, self._limits))  # type: ignore[arg-type]
+        else:
+            self._queue.restart(offboard.segment(sp, reference, self._pos, t_s))
+        if sp.yaw_rad is not None:
+            self._queue.yaw_rad = sp.yaw_rad
+        if self._offboard_followed is None:
+            self._say(Severity.INFO, "Offboard: following setpoints")
+        self._offboard_followed = sp
 
     def _end_takeoff(self) -> None:
         """The takeoff climb's reference has ended: announce whether the vehicle left the ground."""

@@ -34,6 +34,7 @@ class SegmentKind(Enum):
     TAKEOFF = "takeoff"  # a climb that starts on the ground
     DESCENT = "descent"  # a landing descent, ends in a crawl at land speed
     BRAKE = "brake"
+    SETPOINT = "setpoint"  # an offboard setpoint: a hold, or motion at constant velocity
 
 
 @dataclass(frozen=True)
@@ -174,7 +175,11 @@ class ReferenceQueue:
 
     def reset_hold(self, pos_ned: Vec3, t_s: float) -> None:
         """Drop everything and hold ``pos_ned`` from ``t_s``."""
-        self.segments = [hold_segment(pos_ned, t_s)]
+        self.restart(hold_segment(pos_ned, t_s))
+
+    def restart(self, segment: Segment) -> None:
+        """Drop everything and follow ``segment``."""
+        self.segments = [segment]
 
     def extend(self, segments: list[Segment]) -> None:
         """Append segments (each must start no earlier than the one before)."""
@@ -213,7 +218,7 @@ class ReferenceQueue:
     def brake(self, t_s: float, limits: MotionLimits) -> Segment:
         """Replace the queue by a brake from the reference at ``t_s``; return it (plan on from its end)."""
         seg = brake_segment(*self.sample(t_s), t_s, limits)
-        self.segments = [seg]
+        self.restart(seg)
         return seg
 
     def sample_horizon(self, time_us: int, dt_s: float, n: int) -> ReferenceHorizon:

@@ -4,7 +4,7 @@ GIVEN the plant and the autopilot running in lockstep, WHEN MAVSDK checks health
 square, arms, flies it, returns to launch and lands, THEN each step is seen through MAVSDK's own
 plugins (health, mission progress, armed, landed state, flight mode, position). A second flight uses
 the action plugin alone: takeoff, goto_location, land (MAVSDK switches a non-PX4 autopilot to
-OFFBOARD first, our guided mode).
+OFFBOARD first, our guided mode). A third streams offboard position and velocity setpoints.
 
 MAVSDK runs on the wall clock and the stack in lockstep as fast as it can (``speed=0``): every MAVSDK
 wait is for an event of the flight (ACKs, progress, landed state), none for a span of time, so the
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import math
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 from mavsdk import System
 from mavsdk.mission import MissionItem, MissionPlan
+from mavsdk.offboard import PositionNedYaw, VelocityNedYaw
 from mavsdk.telemetry import FlightMode, LandedState
 
 from flightkit.frames import geodetic_to_ned, ned_to_geodetic
@@ -206,6 +207,57 @@ def test_mavsdk_action_takeoff_goto_location_and_land(tmp_path: Path) -> None:
             after_arming = track.modes[track.modes.index(FlightMode.OFFBOARD) :]
             assert after_arming == [FlightMode.OFFBOARD, FlightMode.LAND]
             assert -np.array(track.positions_ned_m)[:, 2].min() < takeoff_alt_m + 0.5  # no climb overshoot
+
+    asyncio.run(scenario())
+    assert leftover_processes(tmp_path) == []
+
+
+def test_mavsdk_offboard_position_and_velocity_setpoints(tmp_path: Path) -> None:
+    async def scenario() -> None:
+        stack = Stack(tmp_path, controller="mpc", speed=0)
+        async with stack, mavsdk_on(stack.api_port, tmp_path) as drone:
+            await healthy_home(drone)
+            track = Track(drone)
+
+            async def reach(what: str, accept: Callable[[Any], bool]) -> Any:
+                return await first(drone.telemetry.position_velocity_ned(), accept, STEP_TIMEOUT_S, what)
+
+            try:
+                # WHEN MAVSDK arms, streams a ground-level setpoint, starts offboard and asks for 5 m up
+                await drone.action.arm()
+                await drone.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0))
+                await drone.offboard.start()
+                await drone.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -ALT_M, 0.0))
+                # THEN the vehicle climbs there in OFFBOARD
+                await reach("5 m up", lambda p: abs(-p.position.down_m - ALT_M) < 0.2)
+                mode = await first(drone.telemetry.flight_mode(), lambda m: True, 10, "flight mode")
+                assert mode == FlightMode.OFFBOARD
+
+                # WHEN it streams 1 m/s north, THEN the vehicle flies north at that speed, holding altitude
+                await drone.offboard.set_velocity_ned(VelocityNedYaw(1.0, 0.0, 0.0, 0.0))
+                moving = await reach("3 m north", lambda p: p.position.north_m > 3.0)
+                assert abs(moving.velocity.north_m_s - 1.0) < 0.2
+                assert abs(-moving.position.down_m - ALT_M) < 0.3
+
+                # WHEN it asks for a position 5 m north, 3 m east, facing east, THEN the vehicle goes there
+                await drone.offboard.set_position_ned(PositionNedYaw(5.0, 3.0, -ALT_M, 90.0))
+                await reach(
+                    "the offboard position",
+                    lambda p: math.hypot(p.position.north_m - 5.0, p.position.east_m - 3.0)
+                    < ACCEPTANCE_RADIUS_M and abs(p.velocity.north_m_s) + abs(p.velocity.east_m_s) < 0.2,
+                )
+                await first(
+                    drone.telemetry.heading(), lambda h: abs(h.heading_deg - 90.0) < 3.0, STEP_TIMEOUT_S,
+                    "a heading of 90 deg",
+                )
+
+                # WHEN it lands, THEN the vehicle comes down there and disarms
+                await drone.action.land()
+                landed, _ = await touchdown(drone)
+            finally:
+                await track.stop()
+            assert landed == LandedState.ON_GROUND
+            assert FlightMode.OFFBOARD in track.modes and FlightMode.LAND in track.modes
 
     asyncio.run(scenario())
     assert leftover_processes(tmp_path) == []
