@@ -345,7 +345,8 @@ async def _answer_frames(port: int, frames: int) -> float:
     link = await MavlinkUdp.open(LinkAddress("udpout", "127.0.0.1", port), 1, 1, on_message)
     try:
         link.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 0)
-        return await asyncio.wait_for(done, 60.0)
+        async with asyncio.timeout(60.0):
+            return await done
     finally:
         link.close()
 

@@ -189,7 +189,8 @@ class MavlinkUdp(asyncio.DatagramProtocol):
     async def recv(self, timeout_s: float | None = None) -> mavlink.MAVLink_message:
         """Next received message (only when opened without ``on_message``); TimeoutError on timeout."""
         assert self._queue is not None, "recv() needs a link opened without on_message"
-        return await asyncio.wait_for(self._queue.get(), timeout_s)
+        async with asyncio.timeout(timeout_s):  # not wait_for: on 3.11 it can swallow an outer cancellation
+            return await self._queue.get()
 
     def close(self) -> None:
         """Close the socket."""

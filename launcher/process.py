@@ -149,7 +149,8 @@ class Component:
             except ProcessLookupError:
                 break
             try:
-                await asyncio.wait_for(self.process.wait(), wait_s)
+                async with asyncio.timeout(wait_s):
+                    await self.process.wait()
             except TimeoutError:
                 continue
         try:  # anything the child left in its group

@@ -42,8 +42,9 @@ class Subscription:
         """The next message; :class:`GcsTimeoutError` after ``timeout_s``, :class:`LinkLostError` on loss."""
         if self._connection.link_lost and self._queue.empty():
             raise LinkLostError(self._connection.link_lost_message())
-        try:
-            item = await asyncio.wait_for(self._queue.get(), timeout_s)
+        try:  # asyncio.timeout, not wait_for: on 3.11 wait_for can swallow an outer cancellation
+            async with asyncio.timeout(timeout_s):
+                item = await self._queue.get()
         except TimeoutError:
             raise GcsTimeoutError(f"no {'/'.join(sorted(self.types))} within {timeout_s:g} s") from None
         if item is _LINK_LOST:
@@ -128,7 +129,8 @@ class Connection:
     async def wait_vehicle(self, timeout_s: float | None) -> mavlink.MAVLink_message:
         """The vehicle's first HEARTBEAT; :class:`NoVehicleError` after ``timeout_s`` (None: no limit)."""
         try:
-            await asyncio.wait_for(self._vehicle_heard.wait(), timeout_s)
+            async with asyncio.timeout(timeout_s):
+                await self._vehicle_heard.wait()
         except TimeoutError:
             raise NoVehicleError(f"no vehicle heard on {self.url} within {timeout_s:g} s") from None
         return self.latest["HEARTBEAT"]

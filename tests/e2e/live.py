@@ -131,7 +131,8 @@ class ExternalProcess:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(self.process.pid, sig)
             try:
-                await asyncio.wait_for(self.process.wait(), 5.0)
+                async with asyncio.timeout(5.0):
+                    await self.process.wait()
                 break
             except TimeoutError:
                 continue

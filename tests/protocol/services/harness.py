@@ -276,7 +276,8 @@ class GroundStation:
         deadline = time.monotonic() + timeout_s
         while (left := deadline - time.monotonic()) > 0:
             try:
-                msg = await asyncio.wait_for(self._inbox.get(), left)
+                async with asyncio.timeout(left):
+                    msg = await self._inbox.get()
             except TimeoutError:
                 return None
             if msg.get_type() in wanted and (where is None or where(msg)):
@@ -476,7 +477,8 @@ def run(scenario: Callable[[], Awaitable[None]], timeout_s: float = 10.0) -> Non
     """Run an async test body on a fresh event loop, failing it after ``timeout_s``."""
 
     async def bounded() -> None:
-        await asyncio.wait_for(scenario(), timeout_s)
+        async with asyncio.timeout(timeout_s):
+            await scenario()
 
     asyncio.run(bounded())
 

@@ -197,3 +197,31 @@ def test_stream_raises_link_lost_when_heartbeats_stop_and_unsubscribes() -> None
         assert not vehicle.connection._subscriptions
 
     run(body, link_timeout_s=0.3)
+
+
+def test_an_outer_timeout_ends_a_loop_of_short_reads_while_messages_keep_coming() -> None:
+    # fly-square reads its inbox 0.1 s at a time inside the flight's --timeout; on Python 3.11
+    # asyncio.wait_for lost that outer cancellation when a message had just arrived, and the flight
+    # never timed out
+    async def body(vehicle: Vehicle, peer: VehiclePeer) -> float:
+        loop = asyncio.get_running_loop()
+        heartbeat = vehicle.connection.latest["HEARTBEAT"]
+        with vehicle.connection.subscribe("HEARTBEAT") as inbox:
+
+            async def feed() -> None:
+                while True:
+                    inbox.put(heartbeat)
+                    await asyncio.sleep(0)
+
+            feeder = asyncio.create_task(feed())
+            start_s = loop.time()
+            try:
+                with pytest.raises(TimeoutError):
+                    async with asyncio.timeout(0.05):
+                        while loop.time() - start_s < 2.0:
+                            await inbox.get(0.1)
+            finally:
+                feeder.cancel()
+            return loop.time() - start_s
+
+    assert run(body) < 1.0
