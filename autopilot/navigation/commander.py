@@ -67,8 +67,7 @@ class Commander:
         self._guided_climb = False  # a takeoff climb flown in OFFBOARD, not yet announced complete
         self._pending_launch: tuple[int, float] | None = None  # (mission item, launch time s): see grid
         self._dt_s = 0.0  # since the previous update
-        self._offboard_sp: OffboardSetpoint | None = None  # the newest setpoint of a stream
-        self._offboard_followed: OffboardSetpoint | None = None  # the one the reference follows now
+        self._offboard = offboard.OffboardFollower()
         self._offboard_signal = False  # setpoints arrive (COM_OF_LOSS_T, from the health flags)
 
     # ---- configuration and inputs -------------------------------------------------------------
@@ -101,7 +100,7 @@ class Commander:
     def offboard_setpoint(self, sp: OffboardSetpoint) -> None:
         """The newest setpoint of an offboard stream (SET_POSITION_TARGET_*): followed in OFFBOARD from
         the next update on (:mod:`.offboard`), and kept for when OFFBOARD is entered."""
-        self._offboard_sp = sp
+        self._offboard.receive(sp)
 
     def set_mission(self, items: list[MissionItem]) -> None:
         """A new mission (items 0…n-1); a mission flying now is left for a hold where the vehicle is."""
@@ -432,7 +431,7 @@ class Commander:
             self._mission.pause()
         self._mode = mode
         self._guided_climb = False
-        self._offboard_followed = None
+        self._offboard.forget()
         self._events.append(ModeChanged(int(mode.main), int(mode.sub), mode.custom_mode))
 
     def _launch_takeoff(self, height_m: float) -> None:
@@ -441,6 +440,8 @@ class Commander:
         self._queue.extend(maneuvers.takeoff(self._pos, height_m, self._t_s, self._limits))
         if self._mode == modes.OFFBOARD:
             self._guided_climb = True
+            if self._offboard_signal:  # the stream's setpoint so far does not undo the climb
+                self._offboard.mark_followed()
         else:
             self._set_mode(modes.TAKEOFF)
         self._say(Severity.INFO, f"Takeoff to {height_m:.1f} m")
@@ -503,7 +504,7 @@ class Commander:
         self._armed = False
         self._pending_launch = None
         self._guided_climb = False
-        self._offboard_followed = None
+        self._offboard.forget()
         self._mission.pause()
         self._events.append(ArmedChanged(False))
         self._say(Severity.INFO, f"Disarmed ({why})")
@@ -522,8 +523,8 @@ class Commander:
         elif not ekf_bad and self._ekf_failsafe:
             self._ekf_failsafe = False
             self._say(Severity.INFO, "Estimator healthy again")
-        if self._offboard_followed is not None and not health.offboard_signal_ok:
-            self._offboard_followed = None
+        if self._offboard.followed is not None and not health.offboard_signal_ok:
+            self._offboard.forget()
             if flying:
                 self._say(Severity.CRITICAL, "Failsafe: offboard setpoints lost, holding")
                 self._enter_hold(modes.LOITER)
@@ -558,6 +559,8 @@ class Commander:
             self._guided_climb = False
             if self._queue.last.kind == SegmentKind.TAKEOFF:  # not replaced by a reposition
                 self._end_takeoff()
+                if self._offboard.climb_launched and not self._detector.landed:
+                    self._offboard.forget()  # at the top of a climb to a setpoint: now fly to it
         elif self._mode == modes.MISSION:
             self._mission.update(t_s, self._pos, self._detector.landed)
             if self._mission.state == MissionState.COMPLETE:
@@ -569,30 +572,18 @@ class Commander:
     def _run_offboard(self) -> None:
         """OFFBOARD with setpoints arriving: climb from the ground to a setpoint above it, or follow the
         newest setpoint. Without them OFFBOARD holds, and takeoff and reposition commands fly."""
-        sp = self._offboard_sp
+        f = self._offboard
+        sp = f.newest
         if not self._armed or self._guided_climb or sp is None or not self._offboard_signal:
             return
         if self._on_ground:
             height_m = sp.climb_height_m()
-            if height_m is not None:
+            if height_m is not None and sp != f.followed:  # a failed climb is not retried
                 self._launch_takeoff(height_m)
+                f.climb_launched = True
             return
-        if sp.yaw_rate_rps is not None and sp.yaw_rad is None:
-            self._queue.yaw_rad = math.remainder(self._queue.yaw_rad + sp.yaw_rate_rps * self._dt_s, math.tau)
-        if sp == self._offboard_followed:
-            return
-        t_s = self._t_s
-        reference = self._queue.sample(t_s)[0]
-        if offboard.is_jump(sp, reference):
-            stop = self._queue.brake(t_s, self._limits)
-            self._queue.extend(maneuvers.goto(stop.end_ned, sp.pos_ned_m, stop.end_s, self._limits))  # type: ignore[arg-type]
-        else:
-            self._queue.restart(offboard.segment(sp, reference, self._pos, t_s))
-        if sp.yaw_rad is not None:
-            self._queue.yaw_rad = sp.yaw_rad
-        if self._offboard_followed is None:
+        if f.update(self._queue, self._t_s, self._pos, self._limits, self._dt_s):
             self._say(Severity.INFO, "Offboard: following setpoints")
-        self._offboard_followed = sp
 
     def _end_takeoff(self) -> None:
         """The takeoff climb's reference has ended: announce whether the vehicle left the ground."""

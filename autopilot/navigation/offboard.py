@@ -7,8 +7,8 @@ A setpoint fixes some axes in position, some in velocity, and optionally the hea
   flown as a jerk-limited goto within the vehicle's speed limits (as DO_REPOSITION); a smaller one is
   taken as a step, so that a stream of nearby positions is tracked without stopping at each;
 - **anything else** (velocities, or positions on some axes only): from now on the reference moves at
-  the given velocity from the given position, or, on an axis given in velocity only, from where the
-  vehicle is; an axis given neither way keeps the reference's current position.
+  the given velocity (limited to the auto speeds) from the given position, or, on an axis given in
+  velocity only, from where the vehicle is; an axis given neither way keeps the reference's position.
 """
 
 from __future__ import annotations
@@ -16,7 +16,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autopilot.navigation.reference import Segment, SegmentKind, Vec3
+from autopilot.navigation.reference import (
+    MotionLimits,
+    ReferenceQueue,
+    Segment,
+    SegmentKind,
+    Vec3,
+    leg_segment,
+)
 from autopilot.navigation.scurve import Profile1D
 
 STEP_MAX_M = 1.0
@@ -47,6 +54,19 @@ class OffboardSetpoint:
         return not self.moves and self.yaw_rad is None and self.yaw_rate_rps is None
 
     @property
+    def motion(self) -> tuple[Axes, Axes]:
+        """(positions, velocities): what moves the vehicle (two setpoints differing only in heading
+        fly the same path)."""
+        return self.pos_ned_m, self.vel_ned_mps
+
+    @property
+    def extrapolated(self) -> bool:
+        """True if some axis has both a position and a velocity: the reference moves on from the
+        position, so each new message restarts it there."""
+        pairs = zip(self.pos_ned_m, self.vel_ned_mps, strict=True)
+        return any(p is not None and v is not None for p, v in pairs)
+
+    @property
     def position_only(self) -> bool:
         """All three positions and no velocity."""
         return None not in self.pos_ned_m and all(v is None for v in self.vel_ned_mps)
@@ -64,14 +84,88 @@ def is_jump(sp: OffboardSetpoint, reference_ned: Vec3) -> bool:
     return sp.position_only and math.dist(sp.pos_ned_m, reference_ned) > STEP_MAX_M  # type: ignore[arg-type]
 
 
-def segment(sp: OffboardSetpoint, reference_ned: Vec3, estimate_ned: Vec3, start_s: float) -> Segment:
+def limited(vel_ned_mps: Vec3, limits: MotionLimits) -> Vec3:
+    """``vel_ned_mps`` scaled down, if needed, to the horizontal and the climb or descent speed limit."""
+    vn, ve, vd = vel_ned_mps
+    scale = 1.0
+    horizontal = math.hypot(vn, ve)
+    if horizontal > limits.speed_xy_mps:
+        scale = limits.speed_xy_mps / horizontal
+    vertical_limit = limits.speed_up_mps if vd < 0.0 else limits.speed_down_mps
+    if abs(vd) > vertical_limit:
+        scale = min(scale, vertical_limit / abs(vd))
+    return (vn * scale, ve * scale, vd * scale)
+
+
+def segment(
+    sp: OffboardSetpoint, reference_ned: Vec3, estimate_ned: Vec3, start_s: float, limits: MotionLimits
+) -> Segment:
     """The reference that follows ``sp`` from ``start_s`` (not a jump), given where the reference and
     the estimate are (NED m); see the module docstring."""
     origin = tuple(
         p if p is not None else (e if v is not None else r)
         for p, v, e, r in zip(sp.pos_ned_m, sp.vel_ned_mps, estimate_ned, reference_ned, strict=True)
     )
-    vel = tuple(v if v is not None else 0.0 for v in sp.vel_ned_mps)
+    vel = limited(tuple(v if v is not None else 0.0 for v in sp.vel_ned_mps), limits)  # type: ignore[arg-type]
     speed_mps = math.sqrt(sum(v * v for v in vel))
     direction = tuple(v / speed_mps for v in vel) if speed_mps > 0.0 else (0.0, 0.0, 0.0)
     return Segment(SegmentKind.SETPOINT, start_s, origin, direction, Profile1D([], speed_mps))  # type: ignore[arg-type]
+
+
+class OffboardFollower:
+    """What OFFBOARD makes of a setpoint stream in the air: the newest setpoint, the one in force, and
+    the goto flying to it. The commander owns the reference queue and decides when to follow."""
+
+    def __init__(self) -> None:
+        self.newest: OffboardSetpoint | None = None
+        self.followed: OffboardSetpoint | None = None
+        """The setpoint in force (None: none yet, or forgotten)."""
+        self.climb_launched = False
+        """A climb from the ground was started for :attr:`followed`: follow it from the top."""
+        self._received = 0
+        self._followed_at = 0
+        self._goto: Segment | None = None
+
+    def receive(self, sp: OffboardSetpoint) -> None:
+        """A setpoint arrived."""
+        self.newest = sp
+        self._received += 1
+
+    def forget(self) -> None:
+        """Follow nothing (left OFFBOARD, disarmed, stream lost): the next setpoint is planned anew."""
+        self.followed = self._goto = None
+        self.climb_launched = False
+
+    def mark_followed(self) -> None:
+        """Count the newest setpoint as in force without planning it (a NAV_TAKEOFF or a climb from
+        the ground was planned instead: the same setpoint sent again must not undo or repeat it)."""
+        self.followed, self._followed_at = self.newest, self._received
+
+    def update(
+        self, queue: ReferenceQueue, t_s: float, estimate_ned: Vec3, limits: MotionLimits, dt_s: float
+    ) -> bool:
+        """Follow the newest setpoint in the air from ``t_s`` (see the module docstring); True if it
+        was the first one followed since :meth:`forget`."""
+        sp = self.newest
+        assert sp is not None
+        if sp.yaw_rad is not None:
+            queue.yaw_rad = sp.yaw_rad
+        elif sp.yaw_rate_rps is not None:
+            queue.yaw_rad = math.remainder(queue.yaw_rad + sp.yaw_rate_rps * dt_s, math.tau)
+        first = self.followed is None
+        same_path = not first and sp.motion == self.followed.motion  # type: ignore[union-attr]
+        if same_path and not (sp.extrapolated and self._followed_at != self._received):
+            return False
+        reference = queue.sample(t_s)[0]
+        if is_jump(sp, reference):
+            goal: Vec3 = sp.pos_ned_m  # type: ignore[assignment]
+            if self._goto in queue.segments and math.dist(goal, self._goto.end_ned) <= STEP_MAX_M:  # type: ignore[union-attr]
+                return False  # the goto under way ends near enough: take the change when it arrives
+            stop = queue.brake(t_s, limits)
+            self._goto = leg_segment(stop.end_ned, goal, stop.end_s, limits)
+            queue.extend([self._goto])
+        else:
+            queue.restart(segment(sp, reference, estimate_ned, t_s, limits))
+            self._goto = None
+        self.followed, self._followed_at = sp, self._received
+        return first

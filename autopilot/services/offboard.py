@@ -1,12 +1,15 @@
 """Offboard setpoint streams: SET_POSITION_TARGET_LOCAL_NED and SET_POSITION_TARGET_GLOBAL_INT.
 
 Each message becomes an :class:`~autopilot.navigation.offboard.OffboardSetpoint` in the local frame
-(NED m around home) for the commander, which follows it in OFFBOARD. Frames, as PX4 reads them:
+(NED m around home) for the commander, which follows it in OFFBOARD. Frames, as the MAV_FRAME
+definitions describe them (PX4 takes only LOCAL_NED and BODY_NED):
 
 - LOCAL_NED: around home; LOCAL_OFFSET_NED: positions around the vehicle;
 - BODY_NED: velocities turned by the vehicle's heading (positions around home), BODY_OFFSET_NED:
-  positions around the vehicle turned by the heading, and velocities turned by it;
-- GLOBAL_INT (altitude AMSL), GLOBAL_RELATIVE_ALT_INT (above home): latitude/longitude, NED velocities.
+  positions around the vehicle turned by the heading, and velocities turned by it (a horizontal axis
+  left free next to one that is set counts as 0 before turning);
+- GLOBAL and GLOBAL_INT (altitude AMSL), GLOBAL_RELATIVE_ALT and GLOBAL_RELATIVE_ALT_INT (above
+  home): latitude/longitude, NED velocities.
 
 ``type_mask`` bits choose what is set, per axis. Acceleration and force fields are not followed; a
 message that sets nothing else, or comes in another frame, is dropped, counted and named once in a
@@ -46,7 +49,11 @@ _LOCAL_FRAMES = (
     mavlink.MAV_FRAME_BODY_NED,
     mavlink.MAV_FRAME_BODY_OFFSET_NED,
 )
-_GLOBAL_FRAMES = (mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+_GLOBAL_FRAMES = (  # the spec's GLOBAL / GLOBAL_RELATIVE_ALT, and their deprecated _INT synonyms
+    mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+)
+_RELATIVE_FRAMES = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
 
 
 @dataclass
@@ -67,10 +74,12 @@ def _set(values: tuple[float, float, float], mask: int, bits: tuple[int, int, in
 
 
 def _turned(axes: Axes, yaw_rad: float) -> Axes:
-    """Body-frame horizontal components turned by the heading into NED (both or neither must be set)."""
+    """Body-frame horizontal components turned by the heading into NED; one of the two left free
+    counts as 0 (forward alone means no sideways motion)."""
     x, y, z = axes
-    if x is None or y is None:
+    if x is None and y is None:
         return axes
+    x, y = x or 0.0, y or 0.0
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     return (c * x - s * y, s * x + c * y, z)
 
@@ -115,7 +124,7 @@ def global_setpoint(
     if home is None:
         return "no home position"
     lat_deg, lon_deg = msg.lat_int * 1e-7, msg.lon_int * 1e-7
-    alt_amsl_m = msg.alt + (home[2] if frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT else 0.0)
+    alt_amsl_m = msg.alt + (home[2] if frame in _RELATIVE_FRAMES else 0.0)
     north, east, down = (float(v) for v in geodetic_to_ned(lat_deg, lon_deg, alt_amsl_m, *home))
     horizontal_ignored = mask & (_POS_BITS[0] | _POS_BITS[1])
     pos = _set(

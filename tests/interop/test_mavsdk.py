@@ -50,7 +50,14 @@ async def healthy_home(drone: System) -> tuple[float, float, float]:
         STEP_TIMEOUT_S, "healthy, armable vehicle",
     )
     home = await first(drone.telemetry.home(), lambda h: not math.isnan(h.latitude_deg), 10, "home")
+    await no_preflight_disarm(drone)
     return home.latitude_deg, home.longitude_deg, home.absolute_altitude_m
+
+
+async def no_preflight_disarm(drone: System) -> None:
+    """COM_DISARM_PRFLT off: unthrottled, a second of wall time between arming and MAVSDK's next call
+    is ~10 s simulated, the preflight disarm's delay (MAVSDK's pace is not simulated)."""
+    await drone.param.set_param_float("COM_DISARM_PRFLT", -1.0)
 
 
 @asynccontextmanager
@@ -122,6 +129,7 @@ def test_mavsdk_flies_a_square_returns_to_launch_lands_and_disarms(tmp_path: Pat
             assert health.is_local_position_ok and health.is_accelerometer_calibration_ok
             home = await first(drone.telemetry.home(), lambda h: not math.isnan(h.latitude_deg), 10, "home")
             origin = (home.latitude_deg, home.longitude_deg, home.absolute_altitude_m)
+            await no_preflight_disarm(drone)
             ekf_origin = await drone.telemetry.get_gps_global_origin()  # the local NED origin is home
             assert abs(ekf_origin.latitude_deg - home.latitude_deg) < 1e-7
             assert abs(ekf_origin.longitude_deg - home.longitude_deg) < 1e-7

@@ -56,6 +56,10 @@ def test_offset_and_body_frames_are_around_the_vehicle_and_turned_by_its_heading
     assert sp.vel_ned_mps == pytest.approx((-0.5, 1.0, 0.2))
     sp = local_setpoint(local(M.MAV_FRAME_BODY_OFFSET_NED, POS_ONLY, pos=(2.0, 0.0, 0.0)), HERE)
     assert sp.pos_ned_m == pytest.approx((1.0, 4.0, -5.0))
+    # forward alone (sideways ignored) means no sideways motion: east, not north
+    forward_only = VEL_ONLY | M.POSITION_TARGET_TYPEMASK_VY_IGNORE
+    sp = local_setpoint(local(M.MAV_FRAME_BODY_NED, forward_only, vel=(1.0, 0.0, 0.0)), HERE)
+    assert sp.vel_ned_mps == pytest.approx((0.0, 1.0, 0.0))
 
 
 def test_ignored_and_nan_fields_are_left_free() -> None:
@@ -66,7 +70,10 @@ def test_ignored_and_nan_fields_are_left_free() -> None:
 
 def test_global_setpoints_relative_and_amsl() -> None:
     lat, lon, _ = ned_to_geodetic(np.array([10.0, -5.0, 0.0]), *HOME)
-    for frame, alt in ((M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 7.0), (M.MAV_FRAME_GLOBAL_INT, HOME[2] + 7.0)):
+    for frame, alt in (
+        (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 7.0), (M.MAV_FRAME_GLOBAL_INT, HOME[2] + 7.0),
+        (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, 7.0), (M.MAV_FRAME_GLOBAL, HOME[2] + 7.0),
+    ):
         msg = M.MAVLink_set_position_target_global_int_message(
             0, 1, 1, frame, POS_ONLY, round(lat * 1e7), round(lon * 1e7), alt, 0, 0, 0, 0, 0, 0, 0, 0
         )
@@ -88,7 +95,7 @@ def test_bad_setpoints_are_dropped_counted_and_named_once_and_the_stream_times_o
             accel_only = 0b1100_0011_1111
             for _ in range(3):
                 gcs.link.send(local(M.MAV_FRAME_LOCAL_NED, accel_only))
-                gcs.link.send(local(M.MAV_FRAME_GLOBAL, POS_ONLY))
+                gcs.link.send(local(M.MAV_FRAME_GLOBAL, POS_ONLY))  # a global frame in a local message
             text = await gcs.expect("STATUSTEXT", where=lambda m: "acceleration" in m.text)
             assert text is not None and "Offboard setpoint ignored" in text.text
             assert await gcs.expect("STATUSTEXT", where=lambda m: "frame 0 not supported" in m.text)

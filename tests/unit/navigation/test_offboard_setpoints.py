@@ -97,7 +97,8 @@ def test_setpoints_outside_offboard_are_kept_for_when_it_is_entered(hovering: Id
     stream(hovering, OffboardSetpoint(pos_ned_m=(0.5, 0.0, -5.0)), 1.0)
     assert c.mode == modes.LOITER and hovering.pos_ned_m[0] == pytest.approx(0.0)
     c.set_mode(*modes.OFFBOARD)
-    stream(hovering, OffboardSetpoint(pos_ned_m=(0.5, 0.0, -5.0)), 1.0)
+    hovering.run_for(1.0)  # the stream still counts as arriving; nothing new is sent
+    assert hovering.health.offboard_signal_ok
     assert hovering.pos_ned_m == pytest.approx([0.5, 0.0, -5.0])
 
 
@@ -122,3 +123,63 @@ def test_a_descending_velocity_lands_and_disarms(offboard: IdealVehicle) -> None
     stream(offboard, OffboardSetpoint(vel_ned_mps=(0.0, 0.0, 1.0)), 12.0)
     assert "Landing detected" in offboard.texts() and not c.armed
     assert math.isclose(offboard.height_m, 0.0, abs_tol=1e-9)
+
+
+def test_a_far_target_whose_heading_changes_with_every_message_is_reached(offboard: IdealVehicle) -> None:
+    offboard.health = STREAMING
+    for k in range(500):  # 10 s; the heading turns 1 mrad per message
+        offboard.commander.offboard_setpoint(OffboardSetpoint(pos_ned_m=(10.0, 0.0, -5.0), yaw_rad=k * 1e-3))
+        offboard.step()
+    assert offboard.pos_ned_m == pytest.approx([10.0, 0.0, -5.0], abs=1e-6)
+
+
+def test_a_far_target_moving_a_little_is_flown_to_without_stopping(offboard: IdealVehicle) -> None:
+    n = len(offboard.log)
+    offboard.health = STREAMING
+    for k in range(500):  # the target creeps 1 mm per message while the vehicle flies to it
+        offboard.commander.offboard_setpoint(OffboardSetpoint(pos_ned_m=(10.0 + k * 1e-3, 0.0, -5.0)))
+        offboard.step()
+    speeds = ref_speeds(offboard, n)
+    first_stop = np.argmax((speeds[1:] < 1e-9) & (speeds[:-1] > 1e-9)) + 1
+    assert offboard.log[n + first_stop][1][0] > 9.0  # it did not stop before arriving
+    assert offboard.pos_ned_m == pytest.approx([10.499, 0.0, -5.0], abs=1e-6)
+
+
+def test_velocities_are_limited_to_the_auto_speeds(offboard: IdealVehicle) -> None:
+    limits = offboard.commander.config.limits()
+    stream(offboard, OffboardSetpoint(vel_ned_mps=(100.0, 0.0, -100.0)), 0.1)
+    ref = offboard.commander.reference(offboard.time_us, 0.05, 1)
+    vn, _, vd = ref.vel_ned_mps[0]
+    assert max(abs(vn) / limits.speed_xy_mps, abs(vd) / limits.speed_up_mps) == pytest.approx(1.0)
+    assert abs(vn) <= limits.speed_xy_mps + 1e-9 and abs(vd) <= limits.speed_up_mps + 1e-9
+    assert vn == pytest.approx(-vd)  # the direction is kept
+
+
+def test_a_repeated_position_with_a_velocity_does_not_drift(offboard: IdealVehicle) -> None:
+    stream(offboard, OffboardSetpoint(pos_ned_m=(0.5, 0.0, -5.0), vel_ned_mps=(0.5, 0.0, 0.0)), 10.0)
+    assert offboard.pos_ned_m[0] == pytest.approx(0.5, abs=0.011)  # one 20 ms step of feed-forward
+
+
+def test_a_climb_to_a_setpoint_that_fails_is_not_retried(vehicle: IdealVehicle) -> None:
+    c = vehicle.commander
+    c.set_mode(*modes.OFFBOARD)
+    c.arm()
+    vehicle.stuck = True  # the vehicle cannot leave the ground
+    stream(vehicle, OffboardSetpoint(pos_ned_m=(0.0, 0.0, -4.0)), 15.0)
+    texts = vehicle.texts()
+    assert texts.count("Takeoff to 4.0 m") == 1 and "Takeoff failed: still on ground" in texts
+    assert not c.armed and "Disarmed (no takeoff)" in vehicle.texts()
+
+
+def test_nav_takeoff_is_not_undone_by_the_streams_ground_setpoint(vehicle: IdealVehicle) -> None:
+    c = vehicle.commander
+    c.set_mode(*modes.OFFBOARD)
+    c.arm()
+    stream(vehicle, OffboardSetpoint(pos_ned_m=(0.0, 0.0, 0.0)), 0.5)
+    # WHEN a takeoff is commanded while the ground-level setpoint keeps coming (MAVSDK's last one)
+    assert c.takeoff(5.0).accepted
+    stream(vehicle, OffboardSetpoint(pos_ned_m=(0.0, 0.0, 0.0)), 8.0)
+    # THEN the vehicle climbs and stays up; a new setpoint is followed
+    assert vehicle.height_m == pytest.approx(5.0) and c.armed
+    stream(vehicle, OffboardSetpoint(pos_ned_m=(0.0, 0.0, -5.5)), 1.0)
+    assert vehicle.height_m == pytest.approx(5.5)
