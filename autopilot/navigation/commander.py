@@ -238,9 +238,10 @@ class Commander:
         """Disarm on the ground; in the air only with ``force`` (the vehicle falls)."""
         if not self._armed:
             return ACCEPTED
-        if not (force or self._on_ground):
+        landed = self._detector.landed  # also while the motors spin up for a takeoff
+        if not (force or landed):
             return self._refuse("TEMPORARILY_REJECTED", "Disarm refused: in air")
-        self._disarm("forced" if force and not self._on_ground else "commanded")
+        self._disarm("forced" if force and not landed else "commanded")
         return ACCEPTED
 
     def takeoff(self, alt_m: float | None) -> CommandOutcome:
@@ -275,7 +276,7 @@ class Commander:
             return self._refuse("TEMPORARILY_REJECTED", "Mode refused: EKF failsafe, landing")
         if mode == modes.MISSION and not self._mission.items:
             return self._refuse("DENIED", "Mode refused: no mission")
-        if mode in (modes.LAND, modes.RTL) and (not self._armed or self._on_ground):
+        if mode in (modes.LAND, modes.RTL) and (not self._armed or self._detector.landed):
             return self._refuse("TEMPORARILY_REJECTED", f"{mode.name} refused: not in air")
         if mode == modes.RTL and self._home is None:
             return self._refuse("TEMPORARILY_REJECTED", "RTL refused: no home position")
@@ -334,7 +335,7 @@ class Commander:
         """
         if self._home is None:
             return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: no home position")
-        if not self._armed or self._on_ground:
+        if not self._armed or self._detector.landed:
             return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: not in air")
         if self._ekf_failsafe:
             return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: EKF failsafe")

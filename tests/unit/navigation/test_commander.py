@@ -22,6 +22,7 @@ ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
 IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
 TAKEOFF = mavlink.MAV_LANDED_STATE_TAKEOFF
 LANDING = mavlink.MAV_LANDED_STATE_LANDING
+NAN = float("nan")
 
 
 def test_arm_is_denied_with_every_reason_while_prearm_fails(vehicle: IdealVehicle) -> None:
@@ -198,22 +199,29 @@ def test_armed_without_taking_off_disarms_after_com_disarm_prflt(vehicle: IdealV
     assert "Disarmed (no takeoff)" in vehicle.texts()
 
 
-def test_land_during_a_takeoff_that_never_left_the_ground_still_disarms(vehicle: IdealVehicle) -> None:
+def test_during_a_takeoffs_spin_up_the_vehicle_is_on_the_ground(vehicle: IdealVehicle) -> None:
     c = vehicle.commander
     c.arm()
     vehicle.stuck = True  # the motors spin up but the vehicle has not lifted off yet
     assert c.takeoff(None).accepted
     vehicle.run_for(0.2)
     assert c.landed_state == ON_GROUND and c.motors_engaged
-    # WHEN land is commanded before lift-off
-    assert c.land().accepted
-    vehicle.stuck = False
-    vehicle.run_for(0.1)
-    # THEN the motors idle and COM_DISARM_PRFLT later it disarms (no landing is ever detected)
-    assert c.armed and not c.motors_engaged
-    t_s = vehicle.t_s
-    assert vehicle.run_until(lambda: not c.armed, timeout_s=15.0) - t_s <= c.config.disarm_preflight_s
-    assert "Disarmed (no takeoff)" in vehicle.texts() and "Landing detected" not in vehicle.texts()
+    # WHEN land, return or a reposition is commanded before lift-off THEN each is refused: not in air
+    for outcome in (c.land(), c.return_to_launch(), c.reposition(NAN, NAN, HOME[2] + 5.0)):
+        assert outcome.result == "TEMPORARILY_REJECTED" and "not in air" in outcome.reason
+    # AND a disarm is accepted without force, as on the ground
+    assert c.disarm().accepted and not c.armed
+
+
+def test_a_takeoff_that_never_leaves_the_ground_ends_in_a_preflight_disarm(vehicle: IdealVehicle) -> None:
+    c = vehicle.commander
+    c.arm()
+    vehicle.stuck = True
+    assert c.takeoff(None).accepted
+    vehicle.run_until(lambda: not c.armed, timeout_s=20.0)
+    texts = vehicle.texts()
+    assert "Takeoff failed: still on ground" in texts and "Disarmed (no takeoff)" in texts
+    assert "Landing detected" not in texts
 
 
 def test_preflight_disarm_can_be_disabled(make_vehicle) -> None:
