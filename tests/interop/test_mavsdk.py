@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from mavsdk import System
 from mavsdk.mission import MissionItem, MissionPlan
-from mavsdk.offboard import PositionNedYaw, VelocityNedYaw
+from mavsdk.offboard import OffboardError, OffboardResult, PositionNedYaw, VelocityNedYaw
 from mavsdk.telemetry import FlightMode, LandedState
 
 from flightkit.frames import geodetic_to_ned, ned_to_geodetic
@@ -220,6 +220,21 @@ def test_mavsdk_action_takeoff_goto_location_and_land(tmp_path: Path) -> None:
     assert leftover_processes(tmp_path) == []
 
 
+async def start_offboard(drone: System, setpoint: PositionNedYaw) -> None:
+    """Set a first setpoint and start offboard. MAVSDK forgets the setpoint if a HEARTBEAT that is not
+    OFFBOARD arrives in between (its offboard plugin then stops streaming), and start() answers
+    NO_SETPOINT_SET; the setpoint is then set again, as an application would."""
+    for _ in range(5):
+        await drone.offboard.set_position_ned(setpoint)
+        try:
+            await drone.offboard.start()
+            return
+        except OffboardError as exc:
+            if exc._result.result != OffboardResult.Result.NO_SETPOINT_SET:
+                raise
+    raise AssertionError("offboard did not start: MAVSDK kept losing its setpoint")
+
+
 def test_mavsdk_offboard_position_and_velocity_setpoints(tmp_path: Path) -> None:
     async def scenario() -> None:
         stack = Stack(tmp_path, controller="mpc", speed=0)
@@ -233,8 +248,7 @@ def test_mavsdk_offboard_position_and_velocity_setpoints(tmp_path: Path) -> None
             try:
                 # WHEN MAVSDK arms, streams a ground-level setpoint, starts offboard and asks for 5 m up
                 await drone.action.arm()
-                await drone.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0))
-                await drone.offboard.start()
+                await start_offboard(drone, PositionNedYaw(0.0, 0.0, 0.0, 0.0))
                 await drone.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -ALT_M, 0.0))
                 # THEN the vehicle climbs there in OFFBOARD
                 await reach("5 m up", lambda p: abs(-p.position.down_m - ALT_M) < 0.2)
