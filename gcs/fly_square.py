@@ -36,8 +36,9 @@ HOME_REQUEST_AFTER_S = 3.0
 LANDED_WAIT_S = 3.0
 LAUNCH_GRID_S = 1.0
 """MIS_LAUNCH_GRID set for a fixed start: the vehicle climbs at the next whole second after MISSION_START."""
-START_LEAD_S = 0.5  # MISSION_START this long before --start-at: mid-cell of the launch grid
-ARM_LEAD_S = 1.0  # arming this long before MISSION_START, so the motors idle steadily by then
+START_LEAD_S = 0.9  # MISSION_START this long before --start-at: early in the launch grid's cell, so
+# that it may arrive up to 0.9 s of vehicle time late (90 ms of wall time at 10x) and launch at S
+ARM_LEAD_S = 0.6  # arming this long before MISSION_START (S - 1.5 s), so the motors idle steadily by then
 LANDED_LOG_S = 0.5  # simulated time still logged after the disarm, so the logs end disarmed on the ground
 MONITOR_TYPES = ("HEARTBEAT", "MISSION_CURRENT", "MISSION_ITEM_REACHED", "EXTENDED_SYS_STATE", "STATUSTEXT")
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130

@@ -142,7 +142,7 @@ def test_the_same_seed_flies_the_same_flight(flights: dict[str, tuple[int, Path]
     # same flight: every figure agrees
     for summary in (first, second):
         assert (summary["start_at_s"], summary["launch_grid_s"]) == (20, 1.0)
-        assert 19.5 <= summary["start_acked_vehicle_time_s"] < 20.0
+        assert 19.1 <= summary["start_acked_vehicle_time_s"] < 20.0
     since_arming = {  # figures referenced to the instant of arming, which follows this station's timing
         "armed_time_s", "takeoff_liftoff_time_s", "ekf_pos_rmse_m", "ekf_pos_horizontal_rmse_m",
         "ekf_pos_vertical_rmse_m", "ekf_att_rmse_deg",

@@ -93,12 +93,12 @@ def test_link_lost_after_the_start_is_reported(tmp_path: Path) -> None:
     assert all(m.param_id != "CTRL_TYPE" for m in peer.of_type("PARAM_SET"))  # no --controller: only read
 
 
-def test_a_fixed_start_sets_the_launch_grid_and_starts_mid_cell(tmp_path: Path) -> None:
+def test_a_fixed_start_sets_the_launch_grid_and_starts_early_in_the_cell(tmp_path: Path) -> None:
     # GIVEN a vehicle that has just booted (its clock at 0 s) and --start-at 2
     outcome, peer, _ = fly(tmp_path, timeout_s=3.0, start_at_s=2, boot_s=0.0)
     assert outcome.message == "timeout: 3 s passed while flying the mission"
-    # THEN the launch grid is 1 s, the vehicle is armed at 0.5 s and the mission started at 1.5 s, so
-    # that the vehicle climbs at its next whole second, 2 s, whatever this station's reaction time
+    # THEN the launch grid is 1 s, the vehicle is armed at 0.5 s and the mission started at 1.1 s, so
+    # that the vehicle climbs at its next whole second, 2 s, even if the start arrives up to 0.9 s late
     assert peer.params["MIS_LAUNCH_GRID"].value == 1.0
     at_s = {
         msg.command: t_s
@@ -106,10 +106,10 @@ def test_a_fixed_start_sets_the_launch_grid_and_starts_mid_cell(tmp_path: Path) 
         if msg.get_type() == "COMMAND_LONG"
     }
     assert 0.5 <= at_s[mavlink.MAV_CMD_COMPONENT_ARM_DISARM] < 0.7
-    assert 1.5 <= at_s[mavlink.MAV_CMD_MISSION_START] < 1.7
+    assert 1.1 <= at_s[mavlink.MAV_CMD_MISSION_START] < 1.3
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert (summary["start_at_s"], summary["launch_grid_s"]) == (2, 1.0)
-    assert 1.5 <= summary["start_acked_vehicle_time_s"] < 2.0
+    assert 1.1 <= summary["start_acked_vehicle_time_s"] < 2.0
 
 
 def test_start_at_zero_starts_at_once_without_a_grid(tmp_path: Path) -> None:
