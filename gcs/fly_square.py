@@ -170,7 +170,8 @@ async def _follow(
                 line = None
             if line is not None:
                 progress.note(line)
-            progress.update(monitor.status_line(connection.latest))
+            if progress.due():
+                progress.update(monitor.status_line(connection.latest))
             if monitor.disarmed_at_s is None:
                 continue
             if not monitor.mission_done:

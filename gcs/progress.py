@@ -20,10 +20,14 @@ class Progress:
         self._width = 0
         self._last_text = ""
 
+    def due(self) -> bool:
+        """True if a status line would be shown now: build it only then (it costs more than the check)."""
+        return time.monotonic() - self._last_s >= (TTY_PERIOD_S if self.is_tty else PLAIN_PERIOD_S)
+
     def update(self, text: str, force: bool = False) -> None:
         """Show ``text`` as the current status (rate-limited unless ``force``)."""
         now_s = time.monotonic()
-        if not force and now_s - self._last_s < (TTY_PERIOD_S if self.is_tty else PLAIN_PERIOD_S):
+        if not (force or self.due()):
             return
         if not self.is_tty and text == self._last_text and not force:
             return
