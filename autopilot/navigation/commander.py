@@ -526,7 +526,7 @@ class Commander:
             self._say(Severity.INFO, "Estimator healthy again")
         if self._offboard.followed is not None and not health.offboard_signal_ok:
             self._offboard.forget()
-            if flying:
+            if flying or self._guided_climb:  # a climb under way stops too
                 self._say(Severity.CRITICAL, "Failsafe: offboard setpoints lost, holding")
                 self._enter_hold(modes.LOITER)
         if not health.gcs_link_ok and flying and not self._gcs_failsafe:

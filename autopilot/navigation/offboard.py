@@ -5,10 +5,12 @@ A setpoint fixes some axes in position, some in velocity, and optionally the hea
 
 - **position only, all three axes**: a jump of more than :data:`STEP_MAX_M` from the reference is
   flown as a jerk-limited goto within the vehicle's speed limits (as DO_REPOSITION); a smaller one is
-  taken as a step, so that a stream of nearby positions is tracked without stopping at each;
+  taken as a step, so that a stream of nearby positions is tracked without stopping at each (a far
+  target that moves more than that during each goto is flown stop and go);
 - **anything else** (velocities, or positions on some axes only): from now on the reference moves at
   the given velocity (limited to the auto speeds) from the given position, or, on an axis given in
-  velocity only, from where the vehicle is; an axis given neither way keeps the reference's position.
+  velocity only, from where the vehicle is; an axis given neither way keeps the reference's position;
+- **a heading alone** turns the vehicle on the path in force.
 """
 
 from __future__ import annotations
@@ -153,14 +155,21 @@ class OffboardFollower:
         elif sp.yaw_rate_rps is not None:
             queue.yaw_rad = math.remainder(queue.yaw_rad + sp.yaw_rate_rps * dt_s, math.tau)
         first = self.followed is None
+        if not sp.moves:  # a heading alone: the path in force goes on
+            self.followed, self._followed_at = sp, self._received
+            return first
         same_path = not first and sp.motion == self.followed.motion  # type: ignore[union-attr]
         if same_path and not (sp.extrapolated and self._followed_at != self._received):
             return False
+        goto = self._goto
+        if (
+            sp.position_only and goto is not None and goto in queue.segments and t_s < goto.end_s
+            and math.dist(sp.pos_ned_m, goto.end_ned) <= STEP_MAX_M  # type: ignore[arg-type]
+        ):
+            return False  # the goto under way ends near enough: take the change when it arrives
         reference = queue.sample(t_s)[0]
         if is_jump(sp, reference):
             goal: Vec3 = sp.pos_ned_m  # type: ignore[assignment]
-            if self._goto in queue.segments and math.dist(goal, self._goto.end_ned) <= STEP_MAX_M:  # type: ignore[union-attr]
-                return False  # the goto under way ends near enough: take the change when it arrives
             stop = queue.brake(t_s, limits)
             self._goto = leg_segment(stop.end_ned, goal, stop.end_s, limits)
             queue.extend([self._goto])

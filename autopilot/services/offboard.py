@@ -67,9 +67,9 @@ class OffboardConfig:
 
 
 def _set(values: tuple[float, float, float], mask: int, bits: tuple[int, int, int]) -> Axes:
-    """The values the mask does not ignore; None for the others (and for NaN)."""
+    """The values the mask does not ignore; None for the others (and for NaN or infinite values)."""
     return tuple(  # type: ignore[return-value]
-        None if mask & bit or math.isnan(v) else float(v) for v, bit in zip(values, bits, strict=True)
+        None if mask & bit or not math.isfinite(v) else float(v) for v, bit in zip(values, bits, strict=True)
     )
 
 
@@ -89,8 +89,9 @@ def _around(axes: Axes, origin_ned: tuple[float, float, float]) -> Axes:
 
 
 def _heading(mask: int, yaw: float, yaw_rate: float) -> tuple[float | None, float | None]:
-    yaw_rad = None if mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE or math.isnan(yaw) else float(yaw)
-    rate_ignored = mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE or math.isnan(yaw_rate)
+    yaw_ignored = mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE or not math.isfinite(yaw)
+    yaw_rad = None if yaw_ignored else float(yaw)
+    rate_ignored = mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE or not math.isfinite(yaw_rate)
     return yaw_rad, None if rate_ignored else float(yaw_rate)
 
 

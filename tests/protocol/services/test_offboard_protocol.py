@@ -62,10 +62,12 @@ def test_offset_and_body_frames_are_around_the_vehicle_and_turned_by_its_heading
     assert sp.vel_ned_mps == pytest.approx((0.0, 1.0, 0.0))
 
 
-def test_ignored_and_nan_fields_are_left_free() -> None:
+def test_ignored_nan_and_infinite_fields_are_left_free() -> None:
     mask = POS_ONLY | M.POSITION_TARGET_TYPEMASK_X_IGNORE
     sp = local_setpoint(local(M.MAV_FRAME_LOCAL_NED, mask, pos=(9.0, NAN, -4.0)), HERE)
     assert sp.pos_ned_m == (None, None, -4.0) and sp.vel_ned_mps == (None, None, None)
+    sp = local_setpoint(local(M.MAV_FRAME_LOCAL_NED, VEL_ONLY, vel=(math.inf, 1.0, 0.0), yaw=math.inf), HERE)
+    assert sp.vel_ned_mps == (None, 1.0, 0.0) and sp.yaw_rad is None
 
 
 def test_global_setpoints_relative_and_amsl() -> None:

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.navigation import modes
 from autopilot.navigation.offboard import OffboardSetpoint
@@ -143,6 +144,9 @@ def test_a_far_target_moving_a_little_is_flown_to_without_stopping(offboard: Ide
     first_stop = np.argmax((speeds[1:] < 1e-9) & (speeds[:-1] > 1e-9)) + 1
     assert offboard.log[n + first_stop][1][0] > 9.0  # it did not stop before arriving
     assert offboard.pos_ned_m == pytest.approx([10.499, 0.0, -5.0], abs=1e-6)
+    # and the reference never jolts: its speed changes at most by the acceleration limit per step
+    acc_limit = offboard.commander.config.limits().acc_xy_mps2
+    assert np.abs(np.diff(speeds)).max() <= acc_limit * 0.02 + 1e-6
 
 
 def test_velocities_are_limited_to_the_auto_speeds(offboard: IdealVehicle) -> None:
@@ -183,3 +187,25 @@ def test_nav_takeoff_is_not_undone_by_the_streams_ground_setpoint(vehicle: Ideal
     assert vehicle.height_m == pytest.approx(5.0) and c.armed
     stream(vehicle, OffboardSetpoint(pos_ned_m=(0.0, 0.0, -5.5)), 1.0)
     assert vehicle.height_m == pytest.approx(5.5)
+
+
+def test_a_heading_alone_turns_without_stopping_a_goto(offboard: IdealVehicle) -> None:
+    c = offboard.commander
+    stream(offboard, OffboardSetpoint(pos_ned_m=(10.0, 0.0, -5.0)), 2.0)
+    speed_mps = float(np.linalg.norm(offboard.vel_ned_mps))
+    assert speed_mps > 1.0
+    stream(offboard, OffboardSetpoint(yaw_rad=0.5), 0.04)
+    assert np.linalg.norm(offboard.vel_ned_mps) == pytest.approx(speed_mps, abs=0.1)
+    assert c.reference(offboard.time_us, 0.05, 1).yaw_rad[0] == pytest.approx(0.5)
+
+
+def test_stream_lost_during_a_climb_to_a_setpoint_holds(vehicle: IdealVehicle) -> None:
+    c = vehicle.commander
+    c.set_mode(*modes.OFFBOARD)
+    c.arm()
+    stream(vehicle, OffboardSetpoint(pos_ned_m=(0.0, 0.0, -8.0)), 0.06)
+    assert c.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND and c.motors_engaged  # spinning up
+    vehicle.health = HEALTHY  # the stream stops before the vehicle has lifted off
+    vehicle.run_for(8.0)
+    assert c.mode == modes.LOITER and "Failsafe: offboard setpoints lost, holding" in vehicle.texts()
+    assert vehicle.height_m < 8.0 - 1e-3
