@@ -23,8 +23,10 @@ vector (eq 17–18), scaled by the estimated mass (:class:`MassEstimator`: the t
 nominal one).
 
 A step falls back to the owned :class:`PidPositionController` (bumplessly) when the QP is not solved
-to tolerance, takes longer than ``LMPC_BUDGET_MS`` of wall time (the only wall-clock use: measuring the
-solver), or the reference or estimate is not finite; ``solve_failures`` and ``fallbacks`` count them.
+to tolerance within ``LMPC_MAX_ITER`` iterations, takes longer than ``LMPC_BUDGET_MS`` of wall time
+when that budget is set (off by default: a wall-clock decision would make a lockstep flight depend
+on the machine's load), or the reference or estimate is not finite; ``solve_failures`` and
+``fallbacks`` count them.
 """
 
 from __future__ import annotations
@@ -95,7 +97,10 @@ class MpcConfig:
     rate_max_dps: float = param(
         "LMPC_RATE_MAX", 220.0, 10.0, 1000.0, "deg/s", "Body rate bounding the horizontal command change"
     )
-    budget_ms: float = param("LMPC_BUDGET_MS", 10.0, 0.1, 40.0, "ms", "Solver wall-time budget per step")
+    budget_ms: float = param(
+        "LMPC_BUDGET_MS", 0.0, 0.0, 40.0, "ms",
+        "Solver wall-time budget per step (0 = none: lockstep flights then repeat exactly)",
+    )
     max_iter: int = param("LMPC_MAX_ITER", 400, 10, 4000, "", "OSQP iteration limit", is_int=True)
     eps: float = param("LMPC_EPS", 1e-3, 1e-6, 1e-1, "", "OSQP absolute and relative tolerance")
 
@@ -217,7 +222,6 @@ class MpcPositionController:
             eps_abs=self.config.eps,
             eps_rel=self.config.eps,
             max_iter=int(self.config.max_iter),
-            time_limit=self.config.budget_ms * 1e-3,
             check_termination=5,
             rho=0.3,  # rho: fewest iterations on the square flights (bench)
         )
@@ -362,7 +366,7 @@ class MpcPositionController:
         x = res.x
         ok = (
             int(info.status_val) == int(osqp.SolverStatus.OSQP_SOLVED)
-            and elapsed_s <= self.config.budget_ms * 1e-3
+            and (self.config.budget_ms <= 0.0 or elapsed_s <= self.config.budget_ms * 1e-3)
             and x is not None
             and np.isfinite(x).all()
         )
