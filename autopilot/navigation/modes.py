@@ -74,7 +74,8 @@ OFFBOARD = FlightMode(MainMode.OFFBOARD, 0)
 SUPPORTED_MODES: frozenset[FlightMode] = frozenset({POSCTL, TAKEOFF, LOITER, MISSION, RTL, LAND, OFFBOARD})
 """Modes this autopilot flies. POSCTL holds position like LOITER (there are no sticks to follow).
 OFFBOARD is a guided mode (ArduPilot's GUIDED): it holds position like LOITER and flies NAV_TAKEOFF
-and DO_REPOSITION without leaving OFFBOARD; it does not follow SET_POSITION_TARGET_* streams."""
+and DO_REPOSITION without leaving OFFBOARD, and follows SET_POSITION_TARGET_* streams
+(docs/navigation.md)."""
 
 
 def encode_custom_mode(main: int, sub: int) -> int:

@@ -139,8 +139,8 @@ class OffboardFollower:
         self.climb_launched = False
 
     def mark_followed(self) -> None:
-        """Count the newest setpoint as in force without planning it (a NAV_TAKEOFF or a climb from
-        the ground was planned instead: the same setpoint sent again must not undo or repeat it)."""
+        """Count the newest setpoint as in force: planned by :meth:`update`, or planned otherwise (a
+        NAV_TAKEOFF or a climb from the ground: the same setpoint sent again must not undo or repeat it)."""
         self.followed, self._followed_at = self.newest, self._received
 
     def update(
@@ -156,7 +156,7 @@ class OffboardFollower:
             queue.yaw_rad = math.remainder(queue.yaw_rad + sp.yaw_rate_rps * dt_s, math.tau)
         first = self.followed is None
         if not sp.moves:  # a heading alone: the path in force goes on
-            self.followed, self._followed_at = sp, self._received
+            self.mark_followed()
             return first
         same_path = not first and sp.motion == self.followed.motion  # type: ignore[union-attr]
         if same_path and not (sp.extrapolated and self._followed_at != self._received):
@@ -176,5 +176,5 @@ class OffboardFollower:
         else:
             queue.restart(segment(sp, reference, estimate_ned, t_s, limits))
             self._goto = None
-        self.followed, self._followed_at = sp, self._received
+        self.mark_followed()
         return first
