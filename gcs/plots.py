@@ -1,7 +1,9 @@
 """The paper's Figures 2–7 from flight logs, one PNG each; several runs (MPC, PID) are overlaid.
 
 Figures are drawn on :class:`matplotlib.figure.Figure` with the Agg canvas: no display, no pyplot
-state. Time is seconds of simulated time since arming, angles and rates in degrees.
+state. Time is seconds of simulated time since arming, angles and rates in degrees. matplotlib is
+imported when the first figure is drawn, not with this module: ``gcs fly-square`` imports it at start,
+and the vehicle's clock runs (unthrottled, ~10x real time) while the station starts.
 """
 
 from __future__ import annotations
@@ -9,18 +11,28 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.axes import Axes
-from matplotlib.figure import Figure
 
 from gcs.csvlog import FlightLog
 from gcs.metrics import square_corners_ne
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 COLORS = {"mpc": "tab:blue", "pid": "tab:orange"}
 OTHER_COLORS = ("tab:green", "tab:red", "tab:purple", "tab:brown")
 REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.0}
 MARGIN_S = 1.0
+
+
+def new_figure(**kwargs: Any) -> Figure:
+    """An empty :class:`matplotlib.figure.Figure` (constrained layout) with ``kwargs``."""
+    from matplotlib.figure import Figure
+
+    return Figure(layout="constrained", **kwargs)
 
 
 @dataclass(frozen=True)
@@ -66,7 +78,7 @@ def _stacked(
     references: Sequence[str] = (),
 ) -> Figure:
     """One subplot per (column, y label, scale) with every run overlaid, and each run's reference."""
-    fig = Figure(figsize=(9, 2.1 * len(rows) + 0.8), layout="constrained")
+    fig = new_figure(figsize=(9, 2.1 * len(rows) + 0.8))
     axes = fig.subplots(len(rows), 1, sharex=True, squeeze=False)[:, 0]
     for k, run in enumerate(runs):
         mask, t = flight_window(run.log)
@@ -130,7 +142,7 @@ def euler_angles(runs: Sequence[Run]) -> Figure:
 
 def altitude(runs: Sequence[Run]) -> Figure:
     """Figure 6: true altitude above home against the reference and the takeoff target (±5 % band)."""
-    fig = Figure(figsize=(9, 4.2), layout="constrained")
+    fig = new_figure(figsize=(9, 4.2))
     ax = fig.subplots()
     for k, run in enumerate(runs):
         mask, t = flight_window(run.log)
@@ -149,7 +161,7 @@ def altitude(runs: Sequence[Run]) -> Figure:
 
 def path(runs: Sequence[Run]) -> Figure:
     """Figure 7: the horizontal path (truth) over the square reference, north up, east right."""
-    fig = Figure(figsize=(6.4, 6.4), layout="constrained")
+    fig = new_figure(figsize=(6.4, 6.4))
     ax = fig.subplots()
     if runs:
         corners = square_corners_ne(runs[0].side_m)

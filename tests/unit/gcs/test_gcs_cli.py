@@ -98,3 +98,14 @@ def test_port_in_use_is_one_line_and_status_2(tmp_path: Path, capsys: pytest.Cap
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 2 and all("port in use" in line for line in err)
     assert err[1].startswith("gcs fly-square: error: cannot bind 127.0.0.1:")
+
+
+def test_the_station_starts_without_loading_the_plotting_library() -> None:
+    # The vehicle's clock runs (unthrottled) while `gcs fly-square` starts: matplotlib, a second of
+    # imports on a loaded machine, waits until the figures are drawn
+    probe = "import sys, gcs.cli; print('matplotlib' in sys.modules)"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    loaded = subprocess.run(
+        [sys.executable, "-c", probe], cwd=ROOT, env=env, text=True, capture_output=True, check=True
+    )
+    assert loaded.stdout.strip() == "False"
