@@ -3,7 +3,7 @@ names its MAVLink parameter, range, unit and description.
 
     @dataclass
     class PositionPidGains:
-        xy_p: float = param("MPC_XY_P", 0.95, 0.0, 5.0, "1/s", "Horizontal position P gain")
+        xy_p: float = param("MPC_XY_P", 1.5, 0.0, 5.0, "1/s", "Horizontal position P gain")
 
 The parameter server collects :func:`specs_of` every registered config class; the app rebuilds a
 config from current values with :func:`config_from_values`. Nothing lists a parameter twice.

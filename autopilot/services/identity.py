@@ -1,7 +1,7 @@
 """AUTOPILOT_VERSION: what the services here support, for ground stations that ask (MAVSDK, QGC).
 
 Capabilities: MISSION_INT (missions are MISSION_ITEM_INT), COMMAND_INT, MAVLINK2 and the parameter
-encoding the :class:`~autopilot.services.params.ParamServer` uses (C-cast by default).
+encoding the :class:`~autopilot.services.params.ParamServer` uses (bytewise by default, as PX4).
 """
 
 from __future__ import annotations
