@@ -10,6 +10,7 @@ import numpy as np
 from flightkit.transport import mavlink
 from gcs.client import MissionItem
 from gcs.client.errors import enum_name
+from gcs.client.statustext import continued, joined_texts
 from gcs.client.telemetry import from_heartbeat, landed_state_name
 from gcs.metrics import cross_track_m, square_corners_ne
 from gcs.square import PHASES
@@ -31,6 +32,7 @@ class FlightMonitor:
         self.landed_state = ""
         self.mode = ""
         self.last_warning: str | None = None
+        self._chunks: dict[int, list[mavlink.MAVLink_message]] = {}  # STATUSTEXT id -> chunks so far
 
     @property
     def last_seq(self) -> int:
@@ -73,10 +75,16 @@ class FlightMonitor:
         elif msg_type == "EXTENDED_SYS_STATE":
             self.landed_state = landed_state_name(msg)
         elif msg_type == "STATUSTEXT":
-            severity = enum_name("MAV_SEVERITY", msg.severity).removeprefix("MAV_SEVERITY_").lower()
-            if msg.severity <= mavlink.MAV_SEVERITY_WARNING:
-                self.last_warning = msg.text
-            return f"vehicle {severity}: {msg.text}"
+            chunks = self._chunks.setdefault(msg.id, []) if msg.id != 0 else []
+            chunks.append(msg)
+            if continued(msg):
+                return None
+            self._chunks.pop(msg.id, None)
+            severity, text = joined_texts(chunks)[0]
+            if severity <= mavlink.MAV_SEVERITY_WARNING:
+                self.last_warning = text
+            severity_name = enum_name("MAV_SEVERITY", severity).removeprefix("MAV_SEVERITY_").lower()
+            return f"vehicle {severity_name}: {text}"
         return None
 
     def status_line(self, latest: dict[str, mavlink.MAVLink_message]) -> str:

@@ -15,6 +15,7 @@ from flightkit.transport import mavlink
 from gcs.client.connection import GCS_SYSTEM_ID, Connection, Subscription
 from gcs.client.errors import CommandDeniedError, GcsTimeoutError, enum_name
 from gcs.client.modes import FlightMode
+from gcs.client.statustext import continued, joined_texts
 
 NAN = math.nan
 
@@ -145,7 +146,7 @@ class CommandClient:
 
     @staticmethod
     async def _wait_text(inbox: Subscription, timeout_s: float, texts: list[mavlink.MAVLink_message]) -> None:
-        """Wait up to ``timeout_s`` for one STATUSTEXT and add it to ``texts``."""
+        """Wait up to ``timeout_s`` for one whole STATUSTEXT (every chunk of a long one) into ``texts``."""
         deadline = time.monotonic() + timeout_s
         while (remaining := deadline - time.monotonic()) > 0:
             try:
@@ -154,11 +155,13 @@ class CommandClient:
                 return
             if msg.get_type() == "STATUSTEXT":
                 texts.append(msg)
-                return
+                if not continued(msg):
+                    return
 
 
 def _reason(texts: list[mavlink.MAVLink_message]) -> str | None:
-    """The newest STATUSTEXT of warning severity or worse, else the newest of any."""
-    warnings = [t for t in texts if t.severity <= mavlink.MAV_SEVERITY_WARNING]
-    chosen = (warnings or texts)[-1:]
-    return chosen[0].text if chosen else None
+    """The newest STATUSTEXT (chunks joined) of warning severity or worse, else the newest of any."""
+    joined = joined_texts(texts)
+    warnings = [text for severity, text in joined if severity <= mavlink.MAV_SEVERITY_WARNING]
+    chosen = (warnings or [text for _, text in joined])[-1:]
+    return chosen[0] if chosen else None

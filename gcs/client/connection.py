@@ -157,6 +157,7 @@ class Connection:
                 return
             self.vehicle_sysid, self.vehicle_compid = sysid, msg.get_srcComponent()
             self._vehicle_heard.set()
+            self._send_heartbeat()  # now (udpin) the vehicle's address is known: a short command counts too
         elif sysid != self.vehicle_sysid:
             return
         if msg_type == "HEARTBEAT":
@@ -169,11 +170,13 @@ class Connection:
             if msg_type in subscription.types:
                 subscription.put(msg)
 
+    def _send_heartbeat(self) -> None:
+        gcs, no_autopilot = mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID
+        self.mav.heartbeat_send(gcs, no_autopilot, 0, 0, mavlink.MAV_STATE_ACTIVE)
+
     async def _heartbeat_loop(self) -> None:
         while True:
-            self.mav.heartbeat_send(
-                mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
-            )
+            self._send_heartbeat()
             await asyncio.sleep(HEARTBEAT_PERIOD_S)
 
     async def _watch_loop(self) -> None:

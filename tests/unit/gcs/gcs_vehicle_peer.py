@@ -159,7 +159,11 @@ class VehiclePeer:
             return
         if msg.command in self.deny:
             result, text = self.deny[msg.command]
-            self.link.mav.statustext_send(mavlink.MAV_SEVERITY_CRITICAL, text.encode())
+            raw = text.encode()  # in 50-byte chunks sharing an id if longer (MAVLink 2), as the autopilot
+            chunks = [raw[i : i + 50] for i in range(0, len(raw), 50)] + ([b""] if len(raw) % 50 == 0 else [])
+            text_id = 7 if len(chunks) > 1 else 0
+            for seq, chunk in enumerate(chunks):
+                self.link.mav.statustext_send(mavlink.MAV_SEVERITY_CRITICAL, chunk, text_id, seq)
             self.link.mav.command_ack_send(msg.command, result, 0, 0, GCS_ID, 0)
             return
         self.link.mav.command_ack_send(msg.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0, GCS_ID, 0)

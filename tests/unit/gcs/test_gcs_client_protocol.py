@@ -65,9 +65,14 @@ def run(
 def test_connect_hears_the_vehicle_and_sends_a_gcs_heartbeat_every_second() -> None:
     async def body(vehicle: Vehicle, peer: VehiclePeer) -> None:
         assert vehicle.connection.target == (1, 1)
-        await asyncio.sleep(2.5)
-        beats = [m for m in peer.of_type("HEARTBEAT") if m.type == mavlink.MAV_TYPE_GCS]
-        assert len(beats) == 2  # one per wall-clock second once the vehicle is known
+
+        def beats() -> int:
+            return sum(m.type == mavlink.MAV_TYPE_GCS for m in peer.of_type("HEARTBEAT"))
+
+        await asyncio.sleep(0.2)
+        assert beats() == 1  # at once when the vehicle is heard: a command shorter than a second counts
+        await asyncio.sleep(2.3)
+        assert beats() == 3  # then one per wall-clock second
 
     run(body)
 
@@ -145,6 +150,17 @@ def test_denied_command_carries_result_and_statustext_reason() -> None:
         )
 
     run(body, deny={400: (mavlink.MAV_RESULT_DENIED, "Arming denied: GPS fix too weak")})
+
+
+def test_a_denial_reason_longer_than_one_statustext_arrives_whole() -> None:
+    reason = "Arming denied: sensors missing; no 3D GPS fix; EKF not healthy; home position not set"
+
+    async def body(vehicle: Vehicle, peer: VehiclePeer) -> None:
+        with pytest.raises(CommandDeniedError) as denied:
+            await vehicle.commands.arm()
+        assert denied.value.reason == reason
+
+    run(body, deny={400: (mavlink.MAV_RESULT_DENIED, reason)})
 
 
 def test_command_retries_increment_confirmation_until_acknowledged() -> None:

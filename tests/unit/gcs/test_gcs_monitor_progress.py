@@ -71,3 +71,13 @@ def test_progress_rewrites_one_line_on_a_tty_and_prints_plain_lines_otherwise() 
         shown.update(text)  # within one second: only the first
     shown.update("d", force=True)
     assert plain.getvalue() == "a\nd\n"
+
+
+def test_a_statustext_sent_in_chunks_is_one_line() -> None:
+    m = monitor()
+    text = "Failsafe: EKF position lost for 2.0 s in flight; landing where the vehicle is"
+    chunks = [text[:50].encode(), text[50:].encode()]
+    critical = mavlink.MAV_SEVERITY_CRITICAL
+    msgs = [mavlink.MAVLink_statustext_message(critical, c, 3, seq) for seq, c in enumerate(chunks)]
+    assert feed(m, *msgs) == [None, f"vehicle critical: {text}"]
+    assert m.last_warning == text
