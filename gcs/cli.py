@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import math
+import os
 import sys
 from collections.abc import Awaitable, Callable, Sequence
 from datetime import datetime
@@ -140,6 +141,23 @@ def _check_positionals(parser: OneLineArgumentParser, args: argparse.Namespace) 
             parser.error(f"{args.command} {args.action} {verb} {name.upper()}")
 
 
+def _check_outputs(parser: OneLineArgumentParser, args: argparse.Namespace) -> None:
+    """Make the output folder (``--out``) or check the file to write, before any traffic."""
+    if args.command == "fly-square":
+        args.out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
+    if args.command in ("fly-square", "report"):
+        try:
+            args.out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            parser.error(f"argument --out: cannot make folder {args.out}: {exc.strerror}")
+    elif args.command == "mission" and args.action == "download":
+        target: Path = args.file
+        folder = target.parent
+        if target.is_dir() or not folder.is_dir() or not os.access(folder, os.W_OK):
+            why = "is a folder" if target.is_dir() else f"folder {folder} missing or not writable"
+            parser.error(f"mission download: cannot write {target}: {why}")
+
+
 def _everyday(args: argparse.Namespace) -> Callable[[Vehicle], Awaitable[None]]:
     """The action of a connecting command."""
     match args.command, getattr(args, "action", None):
@@ -180,9 +198,8 @@ async def _run_connected(args: argparse.Namespace, action: Callable[[Vehicle], A
 
 
 def _fly_square(args: argparse.Namespace) -> int:
-    out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
     flight = (args.side, args.alt, args.speed, args.controller)
-    opts = SquareOptions(args.connect, *flight, out, args.timeout, args.seed, start_at_s=args.start_at)
+    opts = SquareOptions(args.connect, *flight, args.out, args.timeout, args.seed, start_at_s=args.start_at)
     outcome = asyncio.run(fly_and_log(opts, Progress()))
     if outcome.status != EXIT_OK:
         print(f"{PROG} fly-square: error: {outcome.message}", file=sys.stderr)
@@ -194,6 +211,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     _check_positionals(parser, args)
+    _check_outputs(parser, args)
     setup_logging(PROG, args.verbose)
     prog = f"{PROG} {args.command}"
     try:

@@ -280,15 +280,26 @@ class FlightLog:
 
 
 def read_flight_csv(path: Path) -> FlightLog:
-    """Read a ``telemetry.csv``; unknown columns are kept, missing ones are NaN / empty."""
+    """Read a ``telemetry.csv``; unknown columns are kept, missing ones are NaN / empty, a last row cut
+    short (a run killed while writing) is left out. ValueError names what else is wrong."""
     with open(path, newline="") as f:
         reader = csv.reader(f)
-        header = next(reader)
+        header = next(reader, [])
         rows = list(reader)
+    if "time_s" not in header:
+        raise ValueError("no time_s column (not a fly-square telemetry.csv)")
+    if rows and len(rows[-1]) != len(header):
+        rows.pop()
+    for number, row in enumerate(rows, start=2):
+        if len(row) != len(header):
+            raise ValueError(f"line {number} has {len(row)} fields, the header {len(header)}")
     data = list(zip(*rows, strict=True)) if rows else [() for _ in header]
     columns: dict[str, np.ndarray] = {}
     for name, values in zip(header, data, strict=True):
-        columns[name] = np.array(values, dtype=str if name in TEXT_COLUMNS else float)
+        try:
+            columns[name] = np.array(values, dtype=str if name in TEXT_COLUMNS else float)
+        except ValueError as exc:
+            raise ValueError(f"column {name}: {exc}") from None
     for name in COLUMNS:
         if name not in columns:
             columns[name] = np.full(len(rows), "") if name in TEXT_COLUMNS else np.full(len(rows), np.nan)

@@ -46,14 +46,21 @@ def load_runs(folders: Sequence[Path]) -> list[RunRecord]:
         for name in ("summary.json", "telemetry.csv"):
             if not (folder / name).is_file():
                 raise ReportError(f"{folder}: no {name} (not a fly-square run folder)")
-        summaries.append((folder, read_summary(folder / "summary.json")))
-    names = [str(summary.get("controller") or folder.name).upper() for folder, summary in summaries]
+        try:
+            summary = read_summary(folder / "summary.json")
+            side_m, alt_m = float(summary["square"]["side_m"]), float(summary["square"]["alt_m"])
+        except (ValueError, KeyError, TypeError) as exc:
+            raise ReportError(f"{folder / 'summary.json'}: unreadable ({exc!r})") from None
+        summaries.append((folder, summary, side_m, alt_m))
+    names = [str(summary.get("controller") or folder.name).upper() for folder, summary, _, _ in summaries]
     records = []
-    for (folder, summary), name in zip(summaries, names, strict=True):
+    for (folder, summary, side_m, alt_m), name in zip(summaries, names, strict=True):
         label = f"{name} ({folder.name})" if names.count(name) > 1 else name
-        square = summary["square"]
-        run = Run(label, read_flight_csv(folder / "telemetry.csv"), square["side_m"], square["alt_m"])
-        records.append(RunRecord(folder, label, summary, run))
+        try:
+            log = read_flight_csv(folder / "telemetry.csv")
+        except ValueError as exc:
+            raise ReportError(f"{folder / 'telemetry.csv'}: unreadable ({exc})") from None
+        records.append(RunRecord(folder, label, summary, Run(label, log, side_m, alt_m)))
     return records
 
 
@@ -121,9 +128,8 @@ def markdown(records: Sequence[RunRecord], figures: Sequence[str]) -> str:
         square = s.get("square", {})
         flown = f"{square.get('side_m')} m at {square.get('alt_m')} m, {square.get('speed_mps')} m/s"
         durations = [_number(s.get("sim_duration_s"), 1), _number(s.get("wall_duration_s"), 1)]
-        run_rows.append(
-            [r.label, f"`{r.folder}`", s.get("result", "?"), str(s.get("seed")), flown, *durations]
-        )
+        seed = "–" if s.get("seed") is None else str(s["seed"])
+        run_rows.append([r.label, f"`{r.folder}`", s.get("result", "?"), seed, flown, *durations])
     header = ["run", "folder", "result", "seed", "square", "sim time (s)", "wall time (s)"]
     lines += _table(header, run_rows)
     lines += ["", "## Metrics (on truth unless marked)", ""]

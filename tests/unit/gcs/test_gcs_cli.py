@@ -39,6 +39,8 @@ def run_gcs(*args: str) -> subprocess.Popen[str]:
         (["mission", "clear", "x.txt"], "mission clear takes no FILE"),
         (["report", "--out", "r"], "the following arguments are required: RUN_DIR"),
         ([], "the following arguments are required: COMMAND"),
+        (["fly-square", "--out", "/proc/no/such"], "argument --out: cannot make folder /proc/no/such"),
+        (["mission", "download", "/no/such/folder/x.txt"], "cannot write /no/such/folder/x.txt"),
     ],
 )
 def test_bad_flags_and_addresses_give_one_line_and_status_2(

@@ -80,6 +80,30 @@ def test_report_on_a_folder_that_is_not_a_run_is_a_usage_error(
     assert err.count("\n") == 1 and "no summary.json (not a fly-square run folder)" in err
 
 
+@pytest.mark.parametrize(
+    ("damage", "expected"),
+    [
+        (lambda run: (run / "summary.json").write_text("{bad"), "summary.json: unreadable (JSONDecodeError"),
+        (lambda run: (run / "telemetry.csv").write_text("a,b\n1,2\n"), "no time_s column"),
+    ],
+)
+def test_a_damaged_run_folder_is_one_line_and_status_2(
+    damage, expected: str, runs: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = Path(shutil.copytree(runs[0], tmp_path / "run"))
+    damage(run)
+    assert main(["report", str(run), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and expected in err
+
+
+def test_a_log_cut_off_in_its_last_row_reads_without_it(runs: tuple[Path, Path], tmp_path: Path) -> None:
+    whole = (runs[0] / "telemetry.csv").read_text()
+    cut = tmp_path / "telemetry.csv"
+    cut.write_text(whole[: whole.rindex(",", 0, len(whole) - 2)])  # a run killed while writing a row
+    assert len(read_flight_csv(cut)) == len(read_flight_csv(runs[0] / "telemetry.csv")) - 1
+
+
 def test_every_metric_flight_metrics_writes_has_one_row_in_the_report_table() -> None:
     empty = FlightLog({c: np.full(0, "") if c in TEXT_COLUMNS else np.zeros(0) for c in COLUMNS})
     written = list(flight_metrics(empty, 10.0, 5.0))
