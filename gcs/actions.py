@@ -14,6 +14,9 @@ from gcs.client import GcsTimeoutError, MissionItem, Vehicle
 from gcs.client.errors import enum_name
 from gcs.client.params import Param
 from gcs.client.telemetry import (
+    UINT16_MAX,
+    Health,
+    MissionProgress,
     from_global_position,
     from_heartbeat,
     from_home,
@@ -50,7 +53,7 @@ def status_lines(vehicle: Vehicle) -> list[str]:
     if "SYS_STATUS" in latest:
         health = from_sys_status(latest["SYS_STATUS"])
         prearm = "ok" if health.prearm_ok else "not passed"
-        lines.append(f"pre-arm   {prearm}  battery {health.battery_remaining_pct} %")
+        lines.append(f"pre-arm   {prearm}  battery {_battery(health)}")
     if "LOCAL_POSITION_NED" in latest:
         p = from_local_position(latest["LOCAL_POSITION_NED"])
         lines.append(
@@ -62,8 +65,22 @@ def status_lines(vehicle: Vehicle) -> list[str]:
         lines.append(f"home      {h.lat_deg:.7f}, {h.lon_deg:.7f}, {h.alt_amsl_m:.2f} m AMSL")
     if "MISSION_CURRENT" in latest:
         m = from_mission_current(latest["MISSION_CURRENT"])
-        lines.append(f"mission   item {m.current_seq + 1}/{m.total}  {m.state_name}")
+        lines.append(f"mission   {_mission(m)}")
     return lines
+
+
+def _battery(health: Health) -> str:
+    """``12.60 V 80 %``, what of it the vehicle sends (``-`` for neither)."""
+    parts = [f"{health.battery_voltage_v:.2f} V"] if health.battery_voltage_v is not None else []
+    parts += [f"{health.battery_remaining_pct} %"] if health.battery_remaining_pct is not None else []
+    return " ".join(parts) or "-"
+
+
+def _mission(m: MissionProgress) -> str:
+    """``item 3/7  ACTIVE``, or ``none`` (MISSION_CURRENT total UINT16_MAX: no mission on the vehicle)."""
+    if m.total == UINT16_MAX:
+        return "none"
+    return f"item {m.current_seq + 1}/{m.total}  {m.state_name}"
 
 
 def status_line(vehicle: Vehicle) -> str:
@@ -78,7 +95,7 @@ def status_line(vehicle: Vehicle) -> str:
         parts.append(f"N {p.north_m:6.2f} E {p.east_m:6.2f} alt {-p.down_m:5.2f} m  t {p.time_s:.1f} s")
     if "MISSION_CURRENT" in latest:
         m = from_mission_current(latest["MISSION_CURRENT"])
-        parts.append(f"item {m.current_seq + 1}/{m.total} {m.state_name.lower()}")
+        parts.append(f"mission {_mission(m)}")
     if vehicle.connection.link_lost:
         parts.append("LINK LOST")
     return "  ".join(parts)

@@ -17,6 +17,7 @@ from gcs.client.errors import enum_name
 from gcs.client.modes import FlightMode
 
 T = TypeVar("T")
+UINT16_MAX = 65535  # in SYS_STATUS and MISSION_CURRENT: not known / none
 
 
 @dataclass(frozen=True)
@@ -34,7 +35,10 @@ class Health:
 
     prearm_ok: bool
     sensors_health: int
-    battery_remaining_pct: int
+    battery_remaining_pct: int | None
+    """None: the vehicle does not estimate it (SYS_STATUS sends -1)."""
+    battery_voltage_v: float | None
+    """None: not sent (UINT16_MAX)."""
 
 
 @dataclass(frozen=True)
@@ -92,7 +96,9 @@ def from_heartbeat(msg: mavlink.MAVLink_message) -> VehicleStatus:
 def from_sys_status(msg: mavlink.MAVLink_message) -> Health:
     """SYS_STATUS → :class:`Health` (pre-arm bit MAV_SYS_STATUS_PREARM_CHECK in the health word)."""
     prearm = bool(msg.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK)
-    return Health(prearm, msg.onboard_control_sensors_health, msg.battery_remaining)
+    remaining = msg.battery_remaining if msg.battery_remaining >= 0 else None
+    voltage = msg.voltage_battery / 1e3 if msg.voltage_battery != UINT16_MAX else None
+    return Health(prearm, msg.onboard_control_sensors_health, remaining, voltage)
 
 
 def from_local_position(msg: mavlink.MAVLink_message) -> PositionNed:
