@@ -26,6 +26,7 @@ from gcs.wpl import WplError, read_wpl
 
 PROG = "gcs"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+PARAM_ID_BYTES = 16  # the length of param_id in PARAM_* messages
 
 
 def link_string(text: str) -> str:
@@ -139,6 +140,8 @@ def _check_positionals(parser: OneLineArgumentParser, args: argparse.Namespace) 
         if given != (name in needs[key]):
             verb = "needs" if not given else "takes no"
             parser.error(f"{args.command} {args.action} {verb} {name.upper()}")
+    if args.command == "param" and args.name is not None and len(args.name.encode()) > PARAM_ID_BYTES:
+        parser.error(f"parameter name {args.name!r} is longer than MAVLink's {PARAM_ID_BYTES} characters")
 
 
 def _check_outputs(parser: OneLineArgumentParser, args: argparse.Namespace) -> None:

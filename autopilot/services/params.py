@@ -66,6 +66,9 @@ def encode_value(spec: ParamSpec, value: float, encoding: ParamEncoding) -> floa
     return struct.unpack("<f", struct.pack("<i", int(value)))[0]
 
 
+FLOAT32_MIN_NORMAL = 2.0**-126  # bytewise, a small non-negative int32 is a float below this
+
+
 def decode_value(spec: ParamSpec, wire: float) -> float:
     """The value a PARAM_SET ``param_value`` means for ``spec`` (see the module docstring).
 
@@ -80,7 +83,8 @@ def decode_value(spec: ParamSpec, wire: float) -> float:
     if math.isfinite(wire) and wire.is_integer():
         return wire
     bits = float(struct.unpack("<i", struct.pack("<f", wire))[0])
-    return bits if spec.accepts(bits) else wire
+    bytewise = math.isnan(wire) or 0.0 < abs(wire) < FLOAT32_MIN_NORMAL  # an int32 of |n| < 2**23, or < 0
+    return bits if bytewise or spec.accepts(bits) else wire
 
 
 class ParamStore:

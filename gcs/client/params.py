@@ -15,6 +15,7 @@ from flightkit.transport import mavlink
 from gcs.client.commands import CommandClient
 from gcs.client.connection import Connection, Subscription
 from gcs.client.errors import GcsError, GcsTimeoutError, ParamError
+from gcs.client.statustext import joined_texts
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 _INT_FORMATS = {
@@ -80,12 +81,13 @@ class ParamClient:
         raise GcsTimeoutError(f"parameter list incomplete: {len(found)} of {count or '?'} received")
 
     async def get(self, name: str) -> Param:
-        """One parameter by name; :class:`ParamError` if the vehicle does not know it."""
+        """One parameter by name; :class:`ParamError` if the vehicle does not know it (at once if it
+        says so in a STATUSTEXT ``unknown parameter NAME``, else after the retries)."""
         system, component = self._connection.target
-        with self._connection.subscribe("PARAM_VALUE") as inbox:
+        with self._connection.subscribe("PARAM_VALUE", "STATUSTEXT") as inbox:
             for _ in range(self.retries + 1):
                 self._connection.mav.param_request_read_send(system, component, name.encode(), -1)
-                param = await self._wait_named(inbox, name)
+                param = await self._wait_named(inbox, name, [])
                 if param is not None:
                     return param
         raise ParamError(f"parameter {name} not found (no answer after {self.retries + 1} tries)")
@@ -98,14 +100,18 @@ class ParamClient:
         wire = await self._encode(value, current.param_type)
         system, component = self._connection.target
         mav = self._connection.mav
-        with self._connection.subscribe("PARAM_VALUE") as inbox:
+        with self._connection.subscribe("PARAM_VALUE", "STATUSTEXT") as inbox:
             for _ in range(self.retries + 1):
                 mav.param_set_send(system, component, name.encode(), wire, current.param_type)
-                echo = await self._wait_named(inbox, name)
+                texts: list[mavlink.MAVLink_message] = []
+                echo = await self._wait_named(inbox, name, texts)
                 if echo is None:
                     continue
                 if echo.value != (value if echo.is_int else float32(value)):
-                    raise ParamError(f"parameter {name}: vehicle kept {echo.value:g}, refused {value:g}")
+                    why = [t for _, t in joined_texts(texts) if t.startswith(f"refused {name}")]
+                    because = f" ({why[-1].removeprefix('refused ')})" if why else ""
+                    kept = f"vehicle kept {echo.value:g}, refused {value:g}"
+                    raise ParamError(f"parameter {name}: {kept}{because}")
                 return echo
         raise GcsTimeoutError(f"parameter {name}: no PARAM_VALUE after {self.retries + 1} tries")
 
@@ -120,14 +126,22 @@ class ParamClient:
             count = msg.param_count
             found[msg.param_index] = await self._decode(msg)
 
-    async def _wait_named(self, inbox: Subscription, name: str) -> Param | None:
+    async def _wait_named(
+        self, inbox: Subscription, name: str, texts: list[mavlink.MAVLink_message]
+    ) -> Param | None:
+        """The PARAM_VALUE of ``name`` within ``timeout_s`` (None on timeout); the STATUSTEXTs meanwhile
+        go into ``texts``, and one saying ``unknown parameter NAME`` raises :class:`ParamError`."""
         deadline = time.monotonic() + self.timeout_s
         while (remaining := deadline - time.monotonic()) > 0:
             try:
                 msg = await inbox.get(remaining)
             except GcsTimeoutError:
                 return None
-            if msg.param_id == name:
+            if msg.get_type() == "STATUSTEXT":
+                texts.append(msg)
+                if msg.text == f"unknown parameter {name}":
+                    raise ParamError(f"parameter {name} not found (the vehicle: {msg.text})")
+            elif msg.param_id == name:
                 return await self._decode(msg)
         return None
 

@@ -182,8 +182,10 @@ def test_client_library_against_the_autopilot(tmp_path: Path) -> None:
             names = {p.name for p in await vehicle.params.list_all()}
             assert {"CTRL_TYPE", "NAV_ACC_RAD"} <= names
             assert (await vehicle.params.set("CTRL_TYPE", 0)).value == 0
-            with pytest.raises(ParamError, match="refused"):
+            with pytest.raises(ParamError, match=r"kept 0, refused 7 \(CTRL_TYPE: 7 out of range \[0, 1\]"):
                 await vehicle.params.set("CTRL_TYPE", 7)
+            with pytest.raises(ParamError, match="the vehicle: unknown parameter NO_SUCH"):  # at once
+                await vehicle.params.get("NO_SUCH")
 
     asyncio.run(session())
 

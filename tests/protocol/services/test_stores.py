@@ -91,14 +91,14 @@ def test_c_cast_and_bytewise_encoding_of_int32() -> None:
 
 @pytest.mark.parametrize(
     ("wire", "value"),
-    [(3.0, 3.0), (-3.0, -3.0), (_bits(2), 2.0), (_bits(-1), -1.0), (0.5, 0.5), (_bits(1000), _bits(1000))],
+    [(3.0, 3.0), (-3.0, -3.0), (_bits(2), 2.0), (_bits(-1), -1.0), (0.5, 0.5), (_bits(1000), 1000.0)],
     ids=[
         "cast 3",
         "cast -3",
         "bytewise 2",
         "bytewise -1 (a NaN)",
         "not whole: refused later",
-        "bytewise 1000",
+        "bytewise 1000: refused later as 1000",
     ],
 )
 def test_int32_set_accepts_c_cast_and_bytewise(wire: float, value: float) -> None:

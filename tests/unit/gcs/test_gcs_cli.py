@@ -41,6 +41,7 @@ def run_gcs(*args: str) -> subprocess.Popen[str]:
         ([], "the following arguments are required: COMMAND"),
         (["fly-square", "--out", "/proc/no/such"], "argument --out: cannot make folder /proc/no/such"),
         (["mission", "download", "/no/such/folder/x.txt"], "cannot write /no/such/folder/x.txt"),
+        (["param", "get", "THIS_NAME_IS_TOO_LONG"], "longer than MAVLink's 16 characters"),
     ],
 )
 def test_bad_flags_and_addresses_give_one_line_and_status_2(
