@@ -31,13 +31,16 @@ class GcsTimeoutError(GcsError, TimeoutError):
 
 
 class MissionRefusedError(GcsError):
-    """The vehicle answered a mission transfer with a MISSION_ACK error ``code`` (MAV_MISSION_RESULT)."""
+    """The vehicle answered a mission transfer with a MISSION_ACK error ``code`` (MAV_MISSION_RESULT);
+    ``item`` is the sequence number of the item it answered (an upload's last item sent), if any."""
 
-    def __init__(self, operation: str, code: int) -> None:
+    def __init__(self, operation: str, code: int, item: int | None = None) -> None:
         self.operation = operation
         self.code = code
+        self.item = item
         self.code_name = enum_name("MAV_MISSION_RESULT", code)
-        super().__init__(f"mission {operation} refused: {self.code_name}")
+        at = f" at item {item}" if item is not None else ""
+        super().__init__(f"mission {operation} refused: {self.code_name}{at}")
 
 
 class MissionMismatchError(GcsError):

@@ -91,6 +91,7 @@ class MissionClient:
             mav.mission_item_int_send(*head, *it.params, it.x, it.y, it.z, MISSION_TYPE)
 
         resend: Callable[[], None] = send_count
+        sent: int | None = None  # the item last sent
         with self._subscribe("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK") as inbox:
             resend()
             tries = 1
@@ -105,10 +106,10 @@ class MissionClient:
                     continue
                 if msg.get_type() == "MISSION_ACK":
                     if msg.type != mavlink.MAV_MISSION_ACCEPTED:
-                        raise MissionRefusedError("upload", msg.type)
+                        raise MissionRefusedError("upload", msg.type, sent)
                     return
                 if msg.seq < len(items):
-                    seq = msg.seq
+                    seq = sent = msg.seq
                     resend = lambda seq=seq: send_item(seq)  # noqa: E731
                     resend()
                     tries = 1

@@ -112,7 +112,7 @@ def test_mission_upload_refusal_carries_the_vehicles_code() -> None:
     async def body(vehicle: Vehicle, peer: VehiclePeer) -> None:
         with pytest.raises(MissionRefusedError, match="MAV_MISSION_INVALID_PARAM4") as refused:
             await vehicle.mission.upload(square_mission())
-        assert refused.value.code == mavlink.MAV_MISSION_INVALID_PARAM4
+        assert (refused.value.code, refused.value.item) == (mavlink.MAV_MISSION_INVALID_PARAM4, 2)
 
     run(body, refuse_item=(2, mavlink.MAV_MISSION_INVALID_PARAM4))
 
