@@ -12,6 +12,7 @@ from pathlib import Path
 
 from gcs.client import GcsTimeoutError, MissionItem, Vehicle
 from gcs.client.errors import enum_name
+from gcs.client.modes import FlightMode
 from gcs.client.params import Param
 from gcs.client.telemetry import (
     UINT16_MAX,
@@ -178,6 +179,19 @@ async def takeoff(vehicle: Vehicle, alt_m: float) -> None:
     here = from_global_position(position)
     await vehicle.commands.takeoff(alt_m, here.lat_deg, here.lon_deg)
     print(f"taking off to {alt_m:g} m")
+
+
+async def mission_start(vehicle: Vehicle) -> None:
+    """Start the uploaded mission from its first item (MAV_CMD_MISSION_START; the vehicle arms first
+    if it is disarmed, as PX4)."""
+    await vehicle.commands.start_mission()
+    print("mission started")
+
+
+async def set_mode(vehicle: Vehicle, mode: FlightMode) -> None:
+    """Switch to ``mode`` (DO_SET_MODE)."""
+    await vehicle.commands.set_mode(mode)
+    print(f"mode {mode}")
 
 
 async def land(vehicle: Vehicle) -> None:

@@ -19,6 +19,7 @@ from flightkit.addresses import AddressError, parse_link
 from flightkit.cli import OneLineArgumentParser, setup_logging
 from gcs import actions
 from gcs.client import DEFAULT_URL, GcsError, Vehicle
+from gcs.client.modes import FlightMode
 from gcs.fly_square import CTRL_TYPES, DEFAULT_START_AT_S, EXIT_INTERRUPTED, SquareOptions, fly_and_log
 from gcs.progress import Progress
 from gcs.report import ReportError, write_report
@@ -67,6 +68,14 @@ def non_negative_int(text: str) -> int:
     return value
 
 
+def flight_mode(text: str) -> FlightMode:
+    """argparse type: a PX4 flight mode name (``POSCTL``, ``AUTO.MISSION``; any case)."""
+    try:
+        return FlightMode.from_name(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def build_parser() -> OneLineArgumentParser:
     """The parser of every sub-command."""
     parser = OneLineArgumentParser(prog=PROG, description="Ground station for the MAVLink SITL quadrotor.")
@@ -98,8 +107,8 @@ def build_parser() -> OneLineArgumentParser:
     status = command("status", "show the vehicle's state")
     status.add_argument("--watch", action="store_true", help="keep one line updated until Ctrl-C")
 
-    mission = command("mission", "mission upload / download / clear (QGC WPL 110 files)")
-    mission.add_argument("action", choices=["upload", "download", "clear"])
+    mission = command("mission", "mission upload / download FILE (QGC WPL 110), clear, start")
+    mission.add_argument("action", choices=["upload", "download", "clear", "start"])
     mission.add_argument("file", type=Path, nargs="?", help="WPL file (upload, download)")
 
     param = command("param", "parameters: list, get NAME, set NAME VALUE")
@@ -114,6 +123,8 @@ def build_parser() -> OneLineArgumentParser:
     takeoff.add_argument("--alt", type=positive, default=5.0, help="altitude above home, m (5)")
     command("land", "land where the vehicle is")
     command("rtl", "return to launch and land")
+    mode = command("mode", "switch flight mode (PX4's names: POSCTL, AUTO.LOITER, AUTO.MISSION, ...)")
+    mode.add_argument("name", type=flight_mode, metavar="MODE")
 
     report = command("report", "compare finished runs (MPC vs PID vs the paper's claims)", connects=False)
     report.add_argument("runs", type=Path, nargs="+", metavar="RUN_DIR")
@@ -127,6 +138,7 @@ def _check_positionals(parser: OneLineArgumentParser, args: argparse.Namespace) 
         ("mission", "upload"): ("file",),
         ("mission", "download"): ("file",),
         ("mission", "clear"): (),
+        ("mission", "start"): (),
         ("param", "list"): (),
         ("param", "get"): ("name",),
         ("param", "set"): ("name", "value"),
@@ -173,6 +185,8 @@ def _everyday(args: argparse.Namespace) -> Callable[[Vehicle], Awaitable[None]]:
             return lambda v: actions.mission_download(v, args.file)
         case "mission", "clear":
             return actions.mission_clear
+        case "mission", "start":
+            return actions.mission_start
         case "param", "list":
             return actions.param_list
         case "param", "get":
@@ -187,6 +201,8 @@ def _everyday(args: argparse.Namespace) -> Callable[[Vehicle], Awaitable[None]]:
             return lambda v: actions.takeoff(v, args.alt)
         case "land", _:
             return actions.land
+        case "mode", _:
+            return lambda v: actions.set_mode(v, args.name)
         case _:
             return actions.rtl
 

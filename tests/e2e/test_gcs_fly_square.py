@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from flightkit.frames import ned_to_geodetic
 from flightkit.transport import mavlink
 from gcs.client import MissionItem, MissionRefusedError, ParamError, connect
 from gcs.csvlog import read_flight_csv
@@ -28,7 +29,7 @@ from gcs.wpl import read_wpl, write_wpl
 from launcher.ports import free_udp_ports
 from launcher.stack import Stack
 from tests.conftest import ROOT, run_command
-from tests.e2e.live import leftover_processes
+from tests.e2e.live import first, leftover_processes
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(300)]
 SIDE_M, ALT_M, SPEED_MPS = 10.0, 5.0, 2.0
@@ -205,6 +206,38 @@ def test_everyday_commands_against_the_autopilot(tmp_path: Path) -> None:
             assert await stack.run_gcs(["mission", "download", str(back)]) == 0
             assert read_wpl(back) == [speed]
             assert await stack.run_gcs(["mission", "clear"]) == 0
+
+    asyncio.run(session())
+
+
+def test_the_everyday_commands_fly_an_uploaded_mission(tmp_path: Path) -> None:
+    # GIVEN the stack and a ground station on the API link (its heartbeats hold off the link-loss
+    # failsafe while the one-shot commands come and go)
+    async def session() -> None:
+        async with Stack(tmp_path / "stack") as stack, connect(stack.api_url, timeout_s=30) as watcher:
+            home = await first(watcher.telemetry.home(), lambda h: True, 60, "home")
+            await first(watcher.telemetry.health(), lambda h: h.prearm_ok, 60, "pre-arm checks passed")
+            north_5m = np.array([5.0, 0.0, 0.0])
+            lat, lon, _ = ned_to_geodetic(north_5m, home.lat_deg, home.lon_deg, home.alt_amsl_m)
+            write_wpl(tmp_path / "m.txt", [
+                MissionItem.at(mavlink.MAV_CMD_NAV_TAKEOFF, home.lat_deg, home.lon_deg, 3.0),
+                MissionItem.at(mavlink.MAV_CMD_NAV_WAYPOINT, lat, lon, 3.0),
+                MissionItem.at(mavlink.MAV_CMD_NAV_LAND, home.lat_deg, home.lon_deg, 0.0),
+            ])
+            # WHEN gcs uploads it, selects AUTO.LOITER and starts the mission (which arms the vehicle)
+            with watcher.connection.subscribe("MISSION_ITEM_REACHED") as reached:
+                assert await stack.run_gcs(["mission", "upload", str(tmp_path / "m.txt")]) == 0
+                assert await stack.run_gcs(["mode", "auto.loiter"]) == 0
+                loiter = await first(watcher.telemetry.status(), lambda s: True, 10, "a heartbeat")
+                assert str(loiter.mode) == "AUTO.LOITER" and not loiter.armed
+                assert await stack.run_gcs(["mission", "start"]) == 0
+                # THEN the vehicle flies every item and disarms on the ground
+                seen: set[int] = set()
+                async with asyncio.timeout(60):
+                    while 2 not in seen:
+                        seen.add((await reached.get()).seq)
+            assert seen == {0, 1, 2}
+            await first(watcher.telemetry.status(), lambda s: not s.armed, 60, "disarmed after landing")
 
     asyncio.run(session())
 
