@@ -32,6 +32,7 @@ _MAG_BITS = 0x1C0
 _PRESSURE_ALT_BIT = 0x800
 _LOCKSTEP_FLAG = 1
 _UNUSED_CONTROLS = (0.0,) * 12  # HIL_ACTUATOR_CONTROLS channels 5-16
+PLANT_SILENT_S = 5  # wall seconds without a frame before the autopilot says it is waiting for the plant
 ORIGIN_FIXES = 50
 """3D fixes averaged into the origin (5 s at 10 Hz): one fix would put the whole local frame off by
 its noise (0.35 m per axis, 0.8 m vertically); the mean of 50 is off by a seventh of that."""
@@ -104,12 +105,25 @@ class HilLink:
             self.link.close()
 
     async def _heartbeat_loop(self) -> None:
+        """HEARTBEAT every wall second; a warning when no frame came for PLANT_SILENT_S (none yet, or
+        the plant stopped), and a line when frames come again."""
         assert self.link is not None
+        silent_s, frames_seen = 0, 0
         while True:
             self.link.mav.heartbeat_send(
                 mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, mavlink.MAV_STATE_ACTIVE
             )
             await asyncio.sleep(1.0)
+            frames = self.frames_run + self.frames_repeated
+            if frames != frames_seen:
+                if silent_s >= PLANT_SILENT_S:
+                    log.info("plant frames arriving from %s", self.sim_address)
+                silent_s, frames_seen = 0, frames
+                continue
+            silent_s += 1
+            if silent_s == PLANT_SILENT_S:
+                what = "no frame yet" if frames == 0 else f"no frame for {silent_s} s"
+                log.warning("waiting for the plant at %s: %s (is sitl running?)", self.sim_address, what)
 
     def _on_message(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:
         kind = msg.get_type()
