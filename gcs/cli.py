@@ -68,6 +68,13 @@ def non_negative_int(text: str) -> int:
     return value
 
 
+def param_name(text: str) -> str:
+    """argparse type: a parameter name of at most PARAM_ID_BYTES (MAVLink's param_id)."""
+    if len(text.encode()) > PARAM_ID_BYTES:
+        raise argparse.ArgumentTypeError(f"{text!r} is longer than MAVLink's {PARAM_ID_BYTES} characters")
+    return text
+
+
 def flight_mode(text: str) -> FlightMode:
     """argparse type: a PX4 flight mode name (``POSCTL``, ``AUTO.MISSION``; any case)."""
     try:
@@ -82,8 +89,10 @@ def build_parser() -> OneLineArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging on stderr")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    def command(name: str, help_text: str, connects: bool = True) -> OneLineArgumentParser:
-        sub = commands.add_parser(name, help=help_text, description=help_text)
+    def command(
+        name: str, help_text: str, connects: bool = True, within: argparse._SubParsersAction | None = None
+    ) -> OneLineArgumentParser:
+        sub = (within or commands).add_parser(name, help=help_text, description=help_text)
         if connects:
             sub.add_argument("--connect", type=link_string, default=DEFAULT_URL, help=f"link ({DEFAULT_URL})")
             sub.add_argument("--wait", type=positive, default=10.0, help="wait for the vehicle, s (10)")
@@ -107,14 +116,21 @@ def build_parser() -> OneLineArgumentParser:
     status = command("status", "show the vehicle's state")
     status.add_argument("--watch", action="store_true", help="keep one line updated until Ctrl-C")
 
-    mission = command("mission", "mission upload / download FILE (QGC WPL 110), clear, start")
-    mission.add_argument("action", choices=["upload", "download", "clear", "start"])
-    mission.add_argument("file", type=Path, nargs="?", help="WPL file (upload, download)")
+    mission = command("mission", "mission upload / download FILE (QGC WPL 110), clear, start", connects=False)
+    mission_actions = mission.add_subparsers(dest="action", required=True, metavar="ACTION")
+    for action, text in (("upload", "upload a QGC WPL 110 file"), ("download", "save the mission as one")):
+        command(action, text, within=mission_actions).add_argument("file", type=Path, metavar="FILE")
+    command("clear", "clear the vehicle's mission", within=mission_actions)
+    command("start", "start the mission from its first item (arms first)", within=mission_actions)
 
-    param = command("param", "parameters: list, get NAME, set NAME VALUE")
-    param.add_argument("action", choices=["list", "get", "set"])
-    param.add_argument("name", nargs="?")
-    param.add_argument("value", nargs="?", type=finite)
+    param = command("param", "parameters: list, get NAME, set NAME VALUE", connects=False)
+    param_actions = param.add_subparsers(dest="action", required=True, metavar="ACTION")
+    command("list", "every parameter", within=param_actions)
+    getter = command("get", "one parameter", within=param_actions)
+    getter.add_argument("name", type=param_name, metavar="NAME")
+    setter = command("set", "set a parameter and show the value the vehicle echoes", within=param_actions)
+    setter.add_argument("name", type=param_name, metavar="NAME")
+    setter.add_argument("value", type=finite, metavar="VALUE")
 
     command("arm", "arm (refused unless the pre-arm checks pass)")
     disarm = command("disarm", "disarm")
@@ -130,30 +146,6 @@ def build_parser() -> OneLineArgumentParser:
     report.add_argument("runs", type=Path, nargs="+", metavar="RUN_DIR")
     report.add_argument("--out", type=Path, required=True, help="folder for report.md and the plots")
     return parser
-
-
-def _check_positionals(parser: OneLineArgumentParser, args: argparse.Namespace) -> None:
-    """The argument counts argparse cannot express for ``mission`` and ``param``."""
-    needs = {
-        ("mission", "upload"): ("file",),
-        ("mission", "download"): ("file",),
-        ("mission", "clear"): (),
-        ("mission", "start"): (),
-        ("param", "list"): (),
-        ("param", "get"): ("name",),
-        ("param", "set"): ("name", "value"),
-    }
-    key = (args.command, getattr(args, "action", None))
-    if key not in needs:
-        return
-    optional = ("file",) if args.command == "mission" else ("name", "value")
-    for name in optional:
-        given = getattr(args, name) is not None
-        if given != (name in needs[key]):
-            verb = "needs" if not given else "takes no"
-            parser.error(f"{args.command} {args.action} {verb} {name.upper()}")
-    if args.command == "param" and args.name is not None and len(args.name.encode()) > PARAM_ID_BYTES:
-        parser.error(f"parameter name {args.name!r} is longer than MAVLink's {PARAM_ID_BYTES} characters")
 
 
 def _check_outputs(parser: OneLineArgumentParser, args: argparse.Namespace) -> None:
@@ -229,7 +221,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one ``gcs`` command; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    _check_positionals(parser, args)
     _check_outputs(parser, args)
     setup_logging(PROG, args.verbose)
     prog = f"{PROG} {args.command}"
