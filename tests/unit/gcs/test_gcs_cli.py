@@ -70,6 +70,12 @@ def test_no_vehicle_is_one_line_and_status_1(capsys: pytest.CaptureFixture[str])
     assert err == "gcs status: error: no vehicle heard on udpin:127.0.0.1:0 within 0.3 s\n"
 
 
+def test_options_may_come_between_an_action_and_its_operands(capsys: pytest.CaptureFixture[str]) -> None:
+    # the command line parses (status 1: no vehicle, not 2: a usage error)
+    assert main(["param", "get", "--wait", "0.3", "CTRL_TYPE", "--connect", "udpin:127.0.0.1:0"]) == 1
+    assert "no vehicle heard" in capsys.readouterr().err
+
+
 def test_fly_square_without_vehicle_keeps_its_logs_and_exits_1(tmp_path: Path) -> None:
     proc = run_gcs("fly-square", "--connect", "udpin:127.0.0.1:0", "--timeout", "0.5", "--out", str(tmp_path))
     _, err = proc.communicate(timeout=60)
