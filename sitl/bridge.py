@@ -55,6 +55,8 @@ class HilBridge:
         self.stats = BridgeStats()
         self.link: MavlinkUdp | None = None
         self._peer: tuple[str, int] | None = None
+        self._previous_peer: tuple[str, int] | None = None
+        self._told_two_peers = False
         self._done: asyncio.Future[None] | None = None  # stop() or a failure of the plant
         self._waiting = False  # the pending frame is sent and not answered yet
         self._pending_us = -1
@@ -178,8 +180,12 @@ class HilBridge:
                 self._start()
         elif sender != self._peer:
             self.stats.peer_changes += 1
+            if sender == self._previous_peer and not self._told_two_peers:  # back to the one before
+                self._told_two_peers = True
+                log.warning("two autopilots send to this plant, %s and %s: each takes over at its heartbeat "
+                            "(stop one; one plant serves one autopilot)", self._peer, sender)
             log.info("new autopilot at %s (was %s): re-sending the pending frame", sender, self._peer)
-            self._peer = sender
+            self._previous_peer, self._peer = self._peer, sender
             if self._waiting:
                 self._send_pending()
 

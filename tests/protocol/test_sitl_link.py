@@ -217,6 +217,26 @@ def test_a_restarted_autopilot_on_a_new_port_takes_over(start_sitl) -> None:
     assert "peer changes 1," in sitl.wait_for_line("stopped:")
 
 
+def test_two_autopilots_on_one_plant_are_warned_about_once(start_sitl) -> None:
+    sitl = start_sitl()
+
+    async def scenario() -> None:
+        # GIVEN two live autopilots that both send heartbeats to the plant, alternately
+        first, second = await _peer(sitl.port), await _peer(sitl.port)
+        for link in (first, second, first, second):
+            link.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 0)
+            await asyncio.sleep(0.1)
+        first.close()
+        second.close()
+
+    asyncio.run(scenario())
+    # THEN the plant says so, once, and counts every take-over
+    assert "two autopilots send to this plant" in sitl.wait_for_line("WARNING")
+    assert sitl.stop() == 0
+    assert "peer changes 5," in sitl.wait_for_line("stopped:")
+    assert sum("two autopilots" in line for line in sitl.lines) == 1
+
+
 def test_garbage_datagrams_are_dropped_and_counted_and_the_loop_keeps_running(start_sitl) -> None:
     sitl = start_sitl()
     heartbeat = mavlink.MAVLink(None, 9, 1).heartbeat_encode(2, 0, 0, 0, 0).pack(mavlink.MAVLink(None, 9, 1))
