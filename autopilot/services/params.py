@@ -99,6 +99,8 @@ class ParamStore:
         self._values: dict[str, float] = {spec.name: self._typed(spec, spec.default) for spec in self.specs}
         self._listeners: list[ParamListener] = []
         self._path = state_dir / PARAMS_FILE if state_dir is not None else None
+        self.save_error: str | None = None
+        """Why the last save failed (None: saved, or nowhere to save)."""
         if self._path is not None:
             self._load()
 
@@ -187,7 +189,8 @@ class ParamStore:
                 self._values[name] = self._typed(self.spec(name), value)
 
     def _save(self) -> None:
-        """Write the non-default values atomically (temp file, fsync, rename); log, never raise."""
+        """Write the non-default values atomically (temp file, fsync, rename); on failure log it and
+        keep the reason in :attr:`save_error`, never raise."""
         if self._path is None:
             return
         changed = {s.name: self._values[s.name] for s in self.specs if self._values[s.name] != s.default}
@@ -201,6 +204,9 @@ class ParamStore:
             os.replace(tmp, self._path)
         except OSError as exc:
             logger.error("cannot save parameters to %s: %s", self._path, exc)
+            self.save_error = f"parameters not saved ({exc.strerror or exc}): lost at restart"
+            return
+        self.save_error = None
 
 
 class ParamServer:
@@ -294,6 +300,8 @@ class ParamServer:
                 self._store.set(name, value)
             finally:
                 self._setting = None
+            if self._store.save_error is not None:
+                self._statustext.send(mavlink.MAV_SEVERITY_ERROR, self._store.save_error, link)
         else:
             self._statustext.warning(f"refused {reason}", link)
         self._links.send(self.value_message(self._store.index(name)))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
 import struct
 from pathlib import Path
@@ -86,6 +87,22 @@ def test_set_out_of_range_is_refused_with_the_old_value_and_a_statustext() -> No
                 assert any(name in t and why in t for t in texts), texts
             assert vehicle.params.get("CTRL_TYPE") == 1
             assert abs(vehicle.params.get("NAV_ACC_RAD") - 0.5) < 1e-9
+
+    run(scenario)
+
+
+def test_a_value_that_cannot_be_saved_is_set_and_the_ground_station_told(tmp_path: Path) -> None:
+    blocked = tmp_path / "state"
+    blocked.write_text("a file where the state folder should be")
+
+    async def scenario() -> None:
+        async with connected(blocked) as (vehicle, gcs):
+            since = len(gcs.log)
+            echo = await gcs.param_set("NAV_ACC_RAD", 2.5)
+            await asyncio.sleep(0.05)
+            texts = [m.text for m in gcs.log[since:] if m.get_type() == "STATUSTEXT"]
+            assert echo is not None and value_of(echo) == 2.5 and vehicle.params.get("NAV_ACC_RAD") == 2.5
+            assert any(t.startswith("parameters not saved") for t in texts), texts
 
     run(scenario)
 
