@@ -193,6 +193,8 @@ class MissionStore:
         self._items_listeners: list[Callable[[tuple[MissionItem, ...]], None]] = []
         self._current_listeners: list[Callable[[int], None]] = []
         self._path = state_dir / MISSION_FILE if state_dir is not None else None
+        self.save_error: str | None = None
+        """Why the last save failed (None: saved, or nowhere to save)."""
         if self._path is not None:
             self._load()
 
@@ -272,7 +274,8 @@ class MissionStore:
         self._items = tuple(items)
 
     def _save(self) -> None:
-        """Write the items atomically (temp file, fsync, rename); log, never raise."""
+        """Write the items atomically (temp file, fsync, rename); on failure log it and keep the reason
+        in :attr:`save_error`, never raise."""
         if self._path is None:
             return
         tmp = self._path.with_name(self._path.name + ".tmp")
@@ -285,6 +288,9 @@ class MissionStore:
             os.replace(tmp, self._path)
         except OSError as exc:
             logger.error("cannot save the mission to %s: %s", self._path, exc)
+            self.save_error = f"mission not saved ({exc.strerror or exc}): lost at restart"
+            return
+        self.save_error = None
 
 
 Partner = tuple[MavlinkUdp, int, int]  # link, system id, component id of the ground station
@@ -392,6 +398,7 @@ class MissionServer:
             self._finish(partner, mavlink.MAV_MISSION_NO_SPACE)
         elif msg.count == 0:
             self._store.clear()
+            self._tell_if_unsaved(link)
             self._finish(partner, mavlink.MAV_MISSION_ACCEPTED)
         else:
             self._upload = _Upload(partner, msg.count)
@@ -420,7 +427,13 @@ class MissionServer:
             self._request_next()
             return
         self._store.replace(up.items)
+        self._tell_if_unsaved(link)
         self._finish(partner, mavlink.MAV_MISSION_ACCEPTED)
+
+    def _tell_if_unsaved(self, link: MavlinkUdp) -> None:
+        """A STATUSTEXT error to ``link`` if the mission just taken could not be saved."""
+        if self._store.save_error is not None:
+            self._statustext.send(mavlink.MAV_SEVERITY_ERROR, self._store.save_error, link)
 
     def _request_next(self) -> None:
         up = self._upload
@@ -500,6 +513,7 @@ class MissionServer:
             if self._upload is not None and self._upload.partner == partner:
                 self._end_upload()
             self._store.clear()
+            self._tell_if_unsaved(link)
         self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, msg.mission_type)
 
     def _on_set_current(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import asyncio
 import math
+from pathlib import Path
 
 import pytest
 
@@ -37,6 +39,22 @@ def test_upload_then_download_returns_the_mission(legacy_request: bool) -> None:
             assert all(m.get_type() == "MISSION_ITEM_INT" for m in downloaded)
             assert [_fields(m) for m in downloaded] == _expected(items)
             assert [m.current for m in downloaded] == [1] + [0] * (len(items) - 1)
+
+    run(scenario)
+
+
+def test_a_mission_that_cannot_be_saved_is_taken_and_the_ground_station_told(tmp_path: Path) -> None:
+    blocked = tmp_path / "state"
+    blocked.write_text("a file where the state folder should be")
+
+    async def scenario() -> None:
+        async with connected(blocked) as (vehicle, gcs):
+            since = len(gcs.log)
+            assert await gcs.upload(square_mission()) == mavlink.MAV_MISSION_ACCEPTED
+            await asyncio.sleep(0.05)
+            texts = [m.text for m in gcs.log[since:] if m.get_type() == "STATUSTEXT"]
+            assert len(vehicle.missions.items) == len(square_mission())
+            assert any(t.startswith("mission not saved") for t in texts), texts
 
     run(scenario)
 
