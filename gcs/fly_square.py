@@ -319,4 +319,4 @@ def write_results(
         "versions": versions(record["autopilot_sw"]),
     }
     write_summary(opts.out_dir / "summary.json", summary)
-    return sorted(p.name for p in opts.out_dir.iterdir())
+    return sorted(p.name for p in opts.out_dir.iterdir() if p.is_file())
