@@ -92,10 +92,13 @@ def build_parser() -> OneLineArgumentParser:
     def command(
         name: str, help_text: str, connects: bool = True, within: argparse._SubParsersAction | None = None
     ) -> OneLineArgumentParser:
+        """A sub-command; ``within`` an action group (``mission``, ``param``), whose own --connect and
+        --wait hold the defaults, so the options may come before or after the action."""
         sub = (within or commands).add_parser(name, help=help_text, description=help_text)
         if connects:
-            sub.add_argument("--connect", type=link_string, default=DEFAULT_URL, help=f"link ({DEFAULT_URL})")
-            sub.add_argument("--wait", type=positive, default=10.0, help="wait for the vehicle, s (10)")
+            connect, wait = (argparse.SUPPRESS,) * 2 if within else (DEFAULT_URL, 10.0)
+            sub.add_argument("--connect", type=link_string, default=connect, help=f"link ({DEFAULT_URL})")
+            sub.add_argument("--wait", type=positive, default=wait, help="wait for the vehicle, s (10)")
         return sub
 
     fly = command("fly-square", "fly the square mission, log it and compute its metrics", connects=False)
@@ -116,14 +119,14 @@ def build_parser() -> OneLineArgumentParser:
     status = command("status", "show the vehicle's state")
     status.add_argument("--watch", action="store_true", help="keep one line updated until Ctrl-C")
 
-    mission = command("mission", "mission upload / download FILE (QGC WPL 110), clear, start", connects=False)
+    mission = command("mission", "mission upload / download FILE (QGC WPL 110), clear, start")
     mission_actions = mission.add_subparsers(dest="action", required=True, metavar="ACTION")
     for action, text in (("upload", "upload a QGC WPL 110 file"), ("download", "save the mission as one")):
         command(action, text, within=mission_actions).add_argument("file", type=Path, metavar="FILE")
     command("clear", "clear the vehicle's mission", within=mission_actions)
     command("start", "start the mission from its first item (arms first)", within=mission_actions)
 
-    param = command("param", "parameters: list, get NAME, set NAME VALUE", connects=False)
+    param = command("param", "parameters: list, get NAME, set NAME VALUE")
     param_actions = param.add_subparsers(dest="action", required=True, metavar="ACTION")
     command("list", "every parameter", within=param_actions)
     getter = command("get", "one parameter", within=param_actions)

@@ -75,7 +75,9 @@ class FlightMonitor:
         elif msg_type == "EXTENDED_SYS_STATE":
             self.landed_state = landed_state_name(msg)
         elif msg_type == "STATUSTEXT":
-            chunks = self._chunks.setdefault(msg.id, []) if msg.id != 0 else []
+            chunks = [] if msg.id == 0 else self._chunks.setdefault(msg.id, [])
+            if msg.chunk_seq == 0:
+                chunks.clear()  # a new text (its id may repeat a lost one's)
             chunks.append(msg)
             if continued(msg):
                 return None

@@ -83,7 +83,8 @@ def decode_value(spec: ParamSpec, wire: float) -> float:
     if math.isfinite(wire) and wire.is_integer():
         return wire
     bits = float(struct.unpack("<i", struct.pack("<f", wire))[0])
-    bytewise = math.isnan(wire) or 0.0 < abs(wire) < FLOAT32_MIN_NORMAL  # an int32 of |n| < 2**23, or < 0
+    # bytewise, an int32 0 < n < 2**23 is a subnormal float and -2**23 < n < 0 a NaN
+    bytewise = math.isnan(wire) or 0.0 < abs(wire) < FLOAT32_MIN_NORMAL
     return bits if bytewise or spec.accepts(bits) else wire
 
 

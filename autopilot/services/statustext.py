@@ -3,7 +3,8 @@
 A text of at most 50 bytes (UTF-8) goes out as one message with ``id`` 0. A longer one is split into
 50-byte chunks that share a non-zero ``id`` and count ``chunk_seq`` from 0; a chunk shorter than 50
 bytes (NUL-padded on the wire) marks the end, so a text whose length is a multiple of 50 gets an
-empty closing chunk. Chunks never split a UTF-8 character. Every text is also logged.
+empty closing chunk. Chunks are cut at 50 bytes exactly, as PX4 cuts them, even inside a UTF-8
+character: a shorter chunk would end the text early. Every text is also logged.
 """
 
 from __future__ import annotations
@@ -29,20 +30,14 @@ _LOG_LEVEL = {  # MAV_SEVERITY -> logging level
 
 
 def split_text(text: str) -> list[bytes]:
-    """``text`` as UTF-8 chunks of at most 50 bytes, cut on character boundaries.
+    """``text`` as UTF-8 in chunks of 50 bytes (the last shorter).
 
     One chunk if it fits; otherwise the chunks, plus an empty one if the last is exactly 50 bytes.
     """
     data = text.encode("utf-8")
     if len(data) <= CHUNK_BYTES:
         return [data]
-    chunks = []
-    while data:
-        cut = min(CHUNK_BYTES, len(data))
-        while cut < len(data) and data[cut] & 0xC0 == 0x80:  # never start a chunk inside a character
-            cut -= 1
-        chunks.append(data[:cut])
-        data = data[cut:]
+    chunks = [data[i : i + CHUNK_BYTES] for i in range(0, len(data), CHUNK_BYTES)]
     if len(chunks[-1]) == CHUNK_BYTES:
         chunks.append(b"")
     return chunks

@@ -122,7 +122,7 @@ class CommandClient:
                     break
                 if ack.result == mavlink.MAV_RESULT_ACCEPTED:
                     return ack
-                if not texts:  # the explanation may trail the ACK
+                if not texts or continued(texts[-1]):  # the explanation (or its end) may trail the ACK
                     await self._wait_text(inbox, self.reason_wait_s, texts)
                 raise CommandDeniedError(command, ack.result, _reason(texts))
         raise GcsTimeoutError(f"no COMMAND_ACK for {enum_name('MAV_CMD', command)} after {attempt + 1} tries")

@@ -108,7 +108,7 @@ class ParamClient:
                 if echo is None:
                     continue
                 if echo.value != (value if echo.is_int else float32(value)):
-                    why = [t for _, t in joined_texts(texts) if t.startswith(f"refused {name}")]
+                    why = [t for _, t in joined_texts(texts) if t.startswith(f"refused {name}:")]
                     because = f" ({why[-1].removeprefix('refused ')})" if why else ""
                     kept = f"vehicle kept {echo.value:g}, refused {value:g}"
                     raise ParamError(f"parameter {name}: {kept}{because}")

@@ -10,8 +10,8 @@ STATUSTEXT_BYTES = 50  # the length of STATUSTEXT.text: a chunk this long is con
 
 def continued(text: mavlink.MAVLink_message) -> bool:
     """Whether more chunks of this STATUSTEXT follow: a chunked text (``id`` not 0) ends with a chunk
-    shorter than the field's 50 bytes."""
-    return text.id != 0 and len(text.text.encode()) >= STATUSTEXT_BYTES
+    shorter than the field's 50 bytes (pymavlink gives one character per byte)."""
+    return text.id != 0 and len(text.text) >= STATUSTEXT_BYTES
 
 
 def joined_texts(texts: list[mavlink.MAVLink_message]) -> list[tuple[int, str]]:

@@ -121,8 +121,8 @@ def test_text_chunks() -> None:
     assert split_text("a" * 50) == [b"a" * 50]
     assert split_text("a" * 120) == [b"a" * 50, b"a" * 50, b"a" * 20]
     assert split_text("a" * 100) == [b"a" * 50, b"a" * 50, b""]  # an empty chunk ends it
-    chunks = split_text("a" * 49 + "é" * 10)
-    assert chunks[0] == b"a" * 49 and b"".join(chunks).decode() == "a" * 49 + "é" * 10
+    chunks = split_text("a" * 49 + "é" * 10)  # 69 bytes: only the last chunk may be short
+    assert [len(c) for c in chunks] == [50, 19] and b"".join(chunks).decode() == "a" * 49 + "é" * 10
 
 
 # -- MissionStore ---------------------------------------------------------------------------------------

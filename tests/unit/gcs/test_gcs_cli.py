@@ -70,10 +70,19 @@ def test_no_vehicle_is_one_line_and_status_1(capsys: pytest.CaptureFixture[str])
     assert err == "gcs status: error: no vehicle heard on udpin:127.0.0.1:0 within 0.3 s\n"
 
 
-def test_options_may_come_between_an_action_and_its_operands(capsys: pytest.CaptureFixture[str]) -> None:
-    # the command line parses (status 1: no vehicle, not 2: a usage error)
-    assert main(["param", "get", "--wait", "0.3", "CTRL_TYPE", "--connect", "udpin:127.0.0.1:0"]) == 1
-    assert "no vehicle heard" in capsys.readouterr().err
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["param", "get", "--wait", "0.3", "CTRL_TYPE", "--connect", "udpin:127.0.0.1:0"],
+        ["param", "--wait", "0.3", "--connect", "udpin:127.0.0.1:0", "get", "CTRL_TYPE"],
+        ["mission", "--wait", "0.3", "clear", "--connect", "udpin:127.0.0.1:0"],
+    ],
+    ids=["between the action and its operand", "before the action", "on both sides"],
+)
+def test_options_may_come_around_an_action(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    # the command line parses (status 1: no vehicle within the 0.3 s asked for, not 2: a usage error)
+    assert main(argv) == 1
+    assert "no vehicle heard on udpin:127.0.0.1:0 within 0.3 s" in capsys.readouterr().err
 
 
 def test_fly_square_without_vehicle_keeps_its_logs_and_exits_1(tmp_path: Path) -> None:
