@@ -17,9 +17,11 @@ from pathlib import Path
 
 from flightkit.addresses import AddressError, parse_link
 from flightkit.cli import OneLineArgumentParser, setup_logging
+from flightkit.transport import mavlink
 from gcs import actions
 from gcs.client import DEFAULT_URL, GcsError, Vehicle
 from gcs.client.modes import FlightMode
+from gcs.client.statustext import joined_texts, severity_name
 from gcs.fly_square import CTRL_TYPES, DEFAULT_START_AT_S, EXIT_INTERRUPTED, SquareOptions, fly_and_log
 from gcs.progress import Progress
 from gcs.report import ReportError, write_report
@@ -203,12 +205,23 @@ def _everyday(args: argparse.Namespace) -> Callable[[Vehicle], Awaitable[None]]:
 
 
 async def _run_connected(args: argparse.Namespace, action: Callable[[Vehicle], Awaitable[None]]) -> None:
-    vehicle = await Vehicle.open(args.connect)
+    """Connect, run ``action``; after it succeeds, print the vehicle's warnings that came meanwhile
+    (e.g. a parameter taken but not saved): a failure already carries its reason."""
+    texts: list[mavlink.MAVLink_message] = []
+
+    def keep_text(msg: mavlink.MAVLink_message) -> None:
+        if msg.get_type() == "STATUSTEXT":
+            texts.append(msg)
+
+    vehicle = await Vehicle.open(args.connect, [keep_text])
     try:
         await vehicle.wait_heartbeat(args.wait)
         await action(vehicle)
     finally:
         await vehicle.close()
+    for severity, text in joined_texts(texts):
+        if severity <= mavlink.MAV_SEVERITY_WARNING:
+            print(f"vehicle {severity_name(severity)}: {text}", file=sys.stderr)
 
 
 def _fly_square(args: argparse.Namespace) -> int:

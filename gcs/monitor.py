@@ -10,7 +10,7 @@ import numpy as np
 from flightkit.transport import mavlink
 from gcs.client import MissionItem
 from gcs.client.errors import enum_name
-from gcs.client.statustext import continued, joined_texts
+from gcs.client.statustext import continued, joined_texts, severity_name
 from gcs.client.telemetry import from_heartbeat, landed_state_name
 from gcs.metrics import cross_track_m, square_corners_ne
 from gcs.square import PHASES
@@ -85,8 +85,7 @@ class FlightMonitor:
             severity, text = joined_texts(chunks)[0]
             if severity <= mavlink.MAV_SEVERITY_WARNING:
                 self.last_warning = text
-            severity_name = enum_name("MAV_SEVERITY", severity).removeprefix("MAV_SEVERITY_").lower()
-            return f"vehicle {severity_name}: {text}"
+            return f"vehicle {severity_name(severity)}: {text}"
         return None
 
     def status_line(self, latest: dict[str, mavlink.MAVLink_message]) -> str:

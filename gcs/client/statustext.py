@@ -4,8 +4,14 @@ a non-zero ``id`` and count ``chunk_seq`` from 0; a chunk shorter than 50 bytes 
 from __future__ import annotations
 
 from flightkit.transport import mavlink
+from gcs.client.errors import enum_name
 
 STATUSTEXT_BYTES = 50  # the length of STATUSTEXT.text: a chunk this long is continued
+
+
+def severity_name(severity: int) -> str:
+    """``critical``, ``warning``, ... for a MAV_SEVERITY value."""
+    return enum_name("MAV_SEVERITY", severity).removeprefix("MAV_SEVERITY_").lower()
 
 
 def continued(text: mavlink.MAVLink_message) -> bool:

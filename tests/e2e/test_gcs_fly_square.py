@@ -210,6 +210,22 @@ def test_everyday_commands_against_the_autopilot(tmp_path: Path) -> None:
     asyncio.run(session())
 
 
+def test_a_parameter_the_vehicle_cannot_save_is_set_with_the_vehicles_warning(tmp_path: Path) -> None:
+    # GIVEN an autopilot whose state folder cannot be made (a file is in the way)
+    blocked = tmp_path / "blocked"
+    blocked.write_text("")
+    state_dir = ["--state-dir", str(blocked / "state")]
+
+    async def session() -> None:
+        async with Stack(tmp_path / "stack", autopilot_args=state_dir) as stack:
+            # WHEN a parameter is set THEN it is set, and the user reads why it will not last
+            assert await stack.run_gcs(["param", "set", "NAV_ACC_RAD", "2.5"]) == 0
+            shown = (tmp_path / "stack" / "gcs.log").read_text()
+            assert "NAV_ACC_RAD = 2.5" in shown and "vehicle error: parameters not saved" in shown
+
+    asyncio.run(session())
+
+
 def test_the_everyday_commands_fly_an_uploaded_mission(tmp_path: Path) -> None:
     # GIVEN the stack and a ground station on the API link (its heartbeats hold off the link-loss
     # failsafe while the one-shot commands come and go)
