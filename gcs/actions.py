@@ -10,7 +10,7 @@ import asyncio
 import time
 from pathlib import Path
 
-from gcs.client import GcsTimeoutError, MissionItem, Vehicle
+from gcs.client import GcsError, GcsTimeoutError, MissionItem, Vehicle
 from gcs.client.errors import enum_name
 from gcs.client.modes import FlightMode
 from gcs.client.params import Param
@@ -78,10 +78,12 @@ def _battery(health: Health) -> str:
 
 
 def _mission(m: MissionProgress) -> str:
-    """``item 3/7  ACTIVE``, or ``none`` (MISSION_CURRENT total UINT16_MAX: no mission on the vehicle)."""
+    """``item 3/7  ACTIVE``; ``none`` for MISSION_CURRENT total UINT16_MAX (no mission on the vehicle),
+    no total for 0 (not reported)."""
     if m.total == UINT16_MAX:
         return "none"
-    return f"item {m.current_seq + 1}/{m.total}  {m.state_name}"
+    of_total = f"/{m.total}" if m.total else ""
+    return f"item {m.current_seq + 1}{of_total}  {m.state_name}"
 
 
 def status_line(vehicle: Vehicle) -> str:
@@ -126,7 +128,10 @@ async def mission_upload(vehicle: Vehicle, items: list[MissionItem], path: Path)
 async def mission_download(vehicle: Vehicle, path: Path) -> None:
     """Download the mission into a QGC WPL 110 file."""
     items = await vehicle.mission.download()
-    write_wpl(path, items)
+    try:
+        write_wpl(path, items)
+    except OSError as exc:  # the folder was checked before the download; the file itself may not be writable
+        raise GcsError(f"downloaded {len(items)} items but cannot write {path}: {exc.strerror}") from None
     print(f"downloaded {len(items)} items to {path}")
 
 

@@ -21,6 +21,7 @@ from flightkit.transport import mavlink
 from gcs import actions
 from gcs.client import DEFAULT_URL, GcsError, Vehicle
 from gcs.client.modes import FlightMode
+from gcs.client.params import PARAM_ID_BYTES
 from gcs.client.statustext import joined_texts, severity_name
 from gcs.fly_square import CTRL_TYPES, DEFAULT_START_AT_S, EXIT_INTERRUPTED, SquareOptions, fly_and_log
 from gcs.progress import Progress
@@ -29,7 +30,6 @@ from gcs.wpl import WplError, read_wpl
 
 PROG = "gcs"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-PARAM_ID_BYTES = 16  # the length of param_id in PARAM_* messages
 
 
 def link_string(text: str) -> str:
@@ -154,10 +154,10 @@ def build_parser() -> OneLineArgumentParser:
 
 
 def _check_outputs(parser: OneLineArgumentParser, args: argparse.Namespace) -> None:
-    """Make the output folder (``--out``) or check the file to write, before any traffic."""
+    """Make fly-square's output folder (``--out``) or check the file to download into, before any traffic
+    (``report`` makes its folder once the runs have been read)."""
     if args.command == "fly-square":
         args.out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
-    if args.command in ("fly-square", "report"):
         try:
             args.out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:

@@ -18,6 +18,7 @@ truth) use these times, not the row's.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import time
 from collections.abc import Sequence
@@ -282,14 +283,12 @@ class FlightLog:
 def read_flight_csv(path: Path) -> FlightLog:
     """Read a ``telemetry.csv``; unknown columns are kept, missing ones are NaN / empty, a last row cut
     short (a run killed while writing) is left out. ValueError names what else is wrong."""
-    with open(path, newline="") as f:
-        reader = csv.reader(f)
-        header = next(reader, [])
-        rows = list(reader)
+    text = path.read_text()
+    header, *rows = list(csv.reader(io.StringIO(text, newline=""))) or [[]]
     if "time_s" not in header:
         raise ValueError("no time_s column (not a fly-square telemetry.csv)")
-    if rows and len(rows[-1]) != len(header):
-        rows.pop()
+    if rows and not text.endswith("\n"):
+        rows.pop()  # every row ends with a newline: this one was cut off
     for number, row in enumerate(rows, start=2):
         if len(row) != len(header):
             raise ValueError(f"line {number} has {len(row)} fields, the header {len(header)}")

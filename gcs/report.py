@@ -49,7 +49,7 @@ def load_runs(folders: Sequence[Path]) -> list[RunRecord]:
         try:
             summary = read_summary(folder / "summary.json")
             side_m, alt_m = float(summary["square"]["side_m"]), float(summary["square"]["alt_m"])
-        except (ValueError, KeyError, TypeError) as exc:
+        except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ReportError(f"{folder / 'summary.json'}: unreadable ({exc!r})") from None
         summaries.append((folder, summary, side_m, alt_m))
     names = [str(summary.get("controller") or folder.name).upper() for folder, summary, _, _ in summaries]
@@ -58,7 +58,7 @@ def load_runs(folders: Sequence[Path]) -> list[RunRecord]:
         label = f"{name} ({folder.name})" if names.count(name) > 1 else name
         try:
             log = read_flight_csv(folder / "telemetry.csv")
-        except ValueError as exc:
+        except (OSError, ValueError) as exc:
             raise ReportError(f"{folder / 'telemetry.csv'}: unreadable ({exc})") from None
         records.append(RunRecord(folder, label, summary, Run(label, log, side_m, alt_m)))
     return records
@@ -147,7 +147,10 @@ def markdown(records: Sequence[RunRecord], figures: Sequence[str]) -> str:
 def write_report(folders: Sequence[Path], out_dir: Path) -> Path:
     """Overlay plots and ``report.md`` for the run ``folders`` into ``out_dir``; returns report.md."""
     records = load_runs(folders)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ReportError(f"cannot make folder {out_dir}: {exc.strerror}") from None
     write_figures([r.run for r in records], out_dir)
     path = out_dir / "report.md"
     path.write_text(markdown(records, list(FIGURES)))

@@ -64,22 +64,20 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     non_negative = _number(lambda v: 0.0 <= v < float("inf"), ">= 0")
     p = OneLineArgumentParser(prog=PROG, description="Quadrotor plant (physics, motors, sensors), HIL link.")
     home = Home()
-    p.add_argument("--listen", default="127.0.0.1:4560", help="HOST:PORT for the autopilot (%(default)s)")
-    p.add_argument("--speed", type=non_negative, default=1.0, help="sim time / wall time; 0: unthrottled (1)")
-    p.add_argument("--seed", type=_seed, default=0, help="seed of every random stream: noise, gusts (0)")
-    p.add_argument(
-        "--home", type=_home, default=home,
-        help=f"LAT,LON,ALT of home, deg, deg, m AMSL ({home.lat_deg},{home.lon_deg},{home.alt_m:g})",
-    )
-    p.add_argument("--wind", type=_triple, default=(0.0, 0.0, 0.0), help="mean wind N,E,D, m/s (0,0,0)")
-    p.add_argument("--mass-scale", type=positive, default=1.0, help="true mass / nominal mass (1)")
-    p.add_argument("--inertia-scale", type=positive, default=1.0, help="true inertia / nominal inertia (1)")
-    p.add_argument("--physics-rate-hz", type=positive, default=1000.0, help="physics step rate (%(default)g)")
-    imu_hz = ImuConfig.rate_hz
-    p.add_argument("--imu-rate-hz", type=positive, default=imu_hz, help="HIL_SENSOR rate (%(default)g)")
-    p.add_argument("--gps-latency-ms", type=non_negative, default=0.0, help="GPS delivery latency (0)")
-    p.add_argument("--no-noise", action="store_true", help="turn every sensor noise, bias and gust off")
-    p.add_argument("--verbose", action="store_true", help="debug logging")
+    add = p.add_argument
+    add("--listen", default="127.0.0.1:4560", help="HOST:PORT for the autopilot (%(default)s)")
+    add("--speed", type=non_negative, default=1.0, help="sim time / wall time; 0: unthrottled (%(default)g)")
+    add("--seed", type=_seed, default=0, help="seed of every random stream: noise, gusts (%(default)d)")
+    add("--home", type=_home, default=home,
+        help=f"LAT,LON,ALT of home, deg, deg, m AMSL ({home.lat_deg},{home.lon_deg},{home.alt_m:g})")
+    add("--wind", type=_triple, default=(0.0, 0.0, 0.0), help="mean wind N,E,D, m/s (0,0,0)")
+    add("--mass-scale", type=positive, default=1.0, help="true mass / nominal mass (%(default)g)")
+    add("--inertia-scale", type=positive, default=1.0, help="true inertia / nominal inertia (%(default)g)")
+    add("--physics-rate-hz", type=positive, default=1000.0, help="physics step rate (%(default)g)")
+    add("--imu-rate-hz", type=positive, default=ImuConfig.rate_hz, help="IMU (HIL_SENSOR) rate (%(default)g)")
+    add("--gps-latency-ms", type=non_negative, default=0.0, help="GPS delivery latency (%(default)g)")
+    add("--no-noise", action="store_true", help="turn every sensor noise, bias and gust off")
+    add("--verbose", action="store_true", help="debug logging")
     return p.parse_args(argv)
 
 

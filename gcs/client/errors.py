@@ -39,7 +39,7 @@ class MissionRefusedError(GcsError):
         self.code = code
         self.item = item
         self.code_name = enum_name("MAV_MISSION_RESULT", code)
-        at = f" at item {item}" if item is not None else ""
+        at = f" at seq {item}" if item is not None else ""
         super().__init__(f"mission {operation} refused: {self.code_name}{at}")
 
 

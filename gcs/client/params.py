@@ -27,6 +27,8 @@ _INT_FORMATS = {
     mavlink.MAV_PARAM_TYPE_INT32: "<i",
 }
 
+PARAM_ID_BYTES = 16  # the length of param_id in PARAM_* messages: a longer name cannot be sent
+
 
 @dataclass(frozen=True)
 class Param:
@@ -83,6 +85,8 @@ class ParamClient:
     async def get(self, name: str) -> Param:
         """One parameter by name; :class:`ParamError` if the vehicle does not know it (at once if it
         says so in a STATUSTEXT ``unknown parameter NAME``, else after the retries)."""
+        if len(name.encode()) > PARAM_ID_BYTES:
+            raise ParamError(f"parameter name {name!r} is longer than MAVLink's {PARAM_ID_BYTES} characters")
         system, component = self._connection.target
         with self._connection.subscribe("PARAM_VALUE", "STATUSTEXT") as inbox:
             for _ in range(self.retries + 1):

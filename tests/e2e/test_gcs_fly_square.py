@@ -287,8 +287,8 @@ def test_refused_mission_fails_naming_the_ack_code(tmp_path: Path) -> None:
     # THEN the autopilot's MISSION_ACK code is what the user reads, and the vehicle never armed
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert status == 1
-    assert summary["message"] == "mission upload refused: MAV_MISSION_INVALID_PARAM2 at item 1"
-    assert "gcs fly-square: error: mission upload refused: MAV_MISSION_INVALID_PARAM2 at item 1" in (
+    assert summary["message"] == "mission upload refused: MAV_MISSION_INVALID_PARAM2 at seq 1"
+    assert "gcs fly-square: error: mission upload refused: MAV_MISSION_INVALID_PARAM2 at seq 1" in (
         tmp_path / "stack" / "gcs.log").read_text()
     types, _ = tlog_contents(tmp_path / "out" / "telemetry.tlog")
     assert "HEARTBEAT" in types and not read_flight_csv(tmp_path / "out" / "telemetry.csv")["armed"].any()

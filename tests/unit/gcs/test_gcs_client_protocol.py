@@ -199,6 +199,10 @@ def test_param_list_recovers_a_lost_request_and_unknown_names_are_errors() -> No
         assert params[2].value == pytest.approx(0.95)
         with pytest.raises(ParamError, match="parameter NO_SUCH not found"):
             await vehicle.params.get("NO_SUCH")
+        before = len(peer.of_type("PARAM_REQUEST_READ"))
+        with pytest.raises(ParamError, match="longer than MAVLink's 16 characters"):
+            await vehicle.params.set("SEVENTEEN_LETTERS", 1.0)
+        assert len(peer.of_type("PARAM_REQUEST_READ")) == before  # nothing sent
 
     run(body, drop_first={"PARAM_REQUEST_LIST": 1})
 

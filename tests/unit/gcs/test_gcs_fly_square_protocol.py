@@ -84,7 +84,7 @@ def test_square_mission_is_uploaded_verified_and_arming_refusal_carries_the_reas
 
 def test_upload_refusal_names_the_mission_result(tmp_path: Path) -> None:
     outcome, _, _ = fly(tmp_path, refuse_item=(3, mavlink.MAV_MISSION_NO_SPACE))
-    assert outcome.message == "mission upload refused: MAV_MISSION_NO_SPACE at item 3"
+    assert outcome.message == "mission upload refused: MAV_MISSION_NO_SPACE at seq 3"
 
 
 def test_link_lost_after_the_start_is_reported(tmp_path: Path) -> None:
