@@ -16,7 +16,7 @@ from datetime import datetime
 from pathlib import Path
 
 from flightkit.addresses import AddressError, parse_link
-from flightkit.cli import OneLineArgumentParser, setup_logging
+from flightkit.cli import OneLineArgumentParser, fail, setup_logging
 from flightkit.transport import mavlink
 from gcs import actions
 from gcs.client import DEFAULT_URL, GcsError, Vehicle
@@ -153,7 +153,7 @@ def build_parser() -> OneLineArgumentParser:
     return parser
 
 
-def _check_outputs(parser: OneLineArgumentParser, args: argparse.Namespace) -> None:
+def _check_outputs(args: argparse.Namespace) -> None:
     """Make fly-square's output folder (``--out``) or check the file to download into, before any traffic
     (``report`` makes its folder once the runs have been read)."""
     if args.command == "fly-square":
@@ -161,13 +161,13 @@ def _check_outputs(parser: OneLineArgumentParser, args: argparse.Namespace) -> N
         try:
             args.out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            parser.error(f"argument --out: cannot make folder {args.out}: {exc.strerror}")
+            fail(f"{PROG} fly-square", f"argument --out: cannot make folder {args.out}: {exc.strerror}")
     elif args.command == "mission" and args.action == "download":
         target: Path = args.file
         folder = target.parent
         if target.is_dir() or not folder.is_dir() or not os.access(folder, os.W_OK):
             why = "is a folder" if target.is_dir() else f"folder {folder} missing or not writable"
-            parser.error(f"mission download: cannot write {target}: {why}")
+            fail(f"{PROG} mission download", f"cannot write {target}: {why}")
 
 
 def _everyday(args: argparse.Namespace) -> Callable[[Vehicle], Awaitable[None]]:
@@ -237,7 +237,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one ``gcs`` command; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    _check_outputs(parser, args)
+    _check_outputs(args)
     setup_logging(PROG, args.verbose)
     prog = f"{PROG} {args.command}"
     try:
