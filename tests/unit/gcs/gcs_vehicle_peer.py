@@ -43,6 +43,7 @@ class VehiclePeer:
     drop_first: dict[str, int] = field(default_factory=dict)  # message type -> how many to ignore
     refuse_item: tuple[int, int] | None = None  # (seq, MAV_MISSION_RESULT) to answer that item with
     deny: dict[int, tuple[int, str]] = field(default_factory=dict)  # command -> (MAV_RESULT, STATUSTEXT)
+    chunks_before_ack: int | None = None  # of a denial's STATUSTEXT chunks, this many precede the ACK
     received: list[mavlink.MAVLink_message] = field(default_factory=list)
     received_at_s: list[float] = field(default_factory=list)  # the vehicle clock at each of ``received``
     sending_heartbeats: bool = True
@@ -162,9 +163,13 @@ class VehiclePeer:
             raw = text.encode()  # in 50-byte chunks sharing an id if longer (MAVLink 2), as the autopilot
             chunks = [raw[i : i + 50] for i in range(0, len(raw), 50)] + ([b""] if len(raw) % 50 == 0 else [])
             text_id = 7 if len(chunks) > 1 else 0
+            before = len(chunks) if self.chunks_before_ack is None else self.chunks_before_ack
             for seq, chunk in enumerate(chunks):
+                if seq == before:
+                    self.link.mav.command_ack_send(msg.command, result, 0, 0, GCS_ID, 0)
                 self.link.mav.statustext_send(mavlink.MAV_SEVERITY_CRITICAL, chunk, text_id, seq)
-            self.link.mav.command_ack_send(msg.command, result, 0, 0, GCS_ID, 0)
+            if before == len(chunks):
+                self.link.mav.command_ack_send(msg.command, result, 0, 0, GCS_ID, 0)
             return
         self.link.mav.command_ack_send(msg.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0, GCS_ID, 0)
         if msg.command == self.silence_after:

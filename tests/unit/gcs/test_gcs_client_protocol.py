@@ -152,7 +152,8 @@ def test_denied_command_carries_result_and_statustext_reason() -> None:
     run(body, deny={400: (mavlink.MAV_RESULT_DENIED, "Arming denied: GPS fix too weak")})
 
 
-def test_a_denial_reason_longer_than_one_statustext_arrives_whole() -> None:
+@pytest.mark.parametrize("chunks_before_ack", [None, 1, 0], ids=["before the ACK", "split by it", "after it"])
+def test_a_denial_reason_longer_than_one_statustext_arrives_whole(chunks_before_ack: int | None) -> None:
     reason = "Arming denied: sensors missing; no 3D GPS fix; EKF not healthy; home position not set"
 
     async def body(vehicle: Vehicle, peer: VehiclePeer) -> None:
@@ -160,7 +161,7 @@ def test_a_denial_reason_longer_than_one_statustext_arrives_whole() -> None:
             await vehicle.commands.arm()
         assert denied.value.reason == reason
 
-    run(body, deny={400: (mavlink.MAV_RESULT_DENIED, reason)})
+    run(body, deny={400: (mavlink.MAV_RESULT_DENIED, reason)}, chunks_before_ack=chunks_before_ack)
 
 
 def test_command_retries_increment_confirmation_until_acknowledged() -> None:
