@@ -21,13 +21,13 @@ import asyncio
 import json
 import logging
 import math
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from autopilot.services.commands import CommandRequest, CommandResult, CommandServer
 from autopilot.services.links import LinkSet
+from autopilot.services.statefile import save_json
 from autopilot.services.statustext import StatusText
 from autopilot.topics import MissionItem
 from flightkit.transport import MavlinkUdp, mavlink
@@ -274,23 +274,11 @@ class MissionStore:
         self._items = tuple(items)
 
     def _save(self) -> None:
-        """Write the items atomically (temp file, fsync, rename); on failure log it and keep the reason
-        in :attr:`save_error`, never raise."""
+        """Write the items (:func:`save_json`); why it failed goes into :attr:`save_error`."""
         if self._path is None:
             return
-        tmp = self._path.with_name(self._path.name + ".tmp")
-        try:
-            self._path.parent.mkdir(parents=True, exist_ok=True)
-            with open(tmp, "w") as f:
-                json.dump({"items": [_item_to_dict(item) for item in self._items]}, f, indent=1)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self._path)
-        except OSError as exc:
-            logger.error("cannot save the mission to %s: %s", self._path, exc)
-            self.save_error = f"mission not saved ({exc.strerror or exc}): lost at restart"
-            return
-        self.save_error = None
+        items = [_item_to_dict(item) for item in self._items]
+        self.save_error = save_json(self._path, {"items": items}, "mission")
 
 
 Partner = tuple[MavlinkUdp, int, int]  # link, system id, component id of the ground station

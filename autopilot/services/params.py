@@ -22,7 +22,6 @@ import asyncio
 import json
 import logging
 import math
-import os
 import struct
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
@@ -32,6 +31,7 @@ from types import MappingProxyType
 
 from autopilot.paramspec import ParamSpec
 from autopilot.services.links import LinkSet
+from autopilot.services.statefile import save_json
 from autopilot.services.statustext import StatusText
 from flightkit.transport import MavlinkUdp, mavlink
 
@@ -190,24 +190,11 @@ class ParamStore:
                 self._values[name] = self._typed(self.spec(name), value)
 
     def _save(self) -> None:
-        """Write the non-default values atomically (temp file, fsync, rename); on failure log it and
-        keep the reason in :attr:`save_error`, never raise."""
+        """Write the non-default values (:func:`save_json`); why it failed goes into :attr:`save_error`."""
         if self._path is None:
             return
         changed = {s.name: self._values[s.name] for s in self.specs if self._values[s.name] != s.default}
-        tmp = self._path.with_name(self._path.name + ".tmp")
-        try:
-            self._path.parent.mkdir(parents=True, exist_ok=True)
-            with open(tmp, "w") as f:
-                json.dump(changed, f, indent=1, sort_keys=True)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self._path)
-        except OSError as exc:
-            logger.error("cannot save parameters to %s: %s", self._path, exc)
-            self.save_error = f"parameters not saved ({exc.strerror or exc}): lost at restart"
-            return
-        self.save_error = None
+        self.save_error = save_json(self._path, changed, "parameters", sort_keys=True)
 
 
 class ParamServer:

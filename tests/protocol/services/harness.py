@@ -256,6 +256,10 @@ class GroundStation:
         self._pump.cancel()
         self.link.close()
 
+    def texts(self, since: int = 0) -> list[str]:
+        """The STATUSTEXTs that arrived since log index ``since``."""
+        return [m.text for m in self.log[since:] if m.get_type() == "STATUSTEXT"]
+
     def count(self, msg_type: str, since: int = 0) -> int:
         """How many ``msg_type`` messages arrived since log index ``since``."""
         return sum(1 for m in self.log[since:] if m.get_type() == msg_type)
@@ -481,6 +485,13 @@ def run(scenario: Callable[[], Awaitable[None]], timeout_s: float = 10.0) -> Non
             await scenario()
 
     asyncio.run(bounded())
+
+
+def unwritable_state_dir(tmp_path: Path) -> Path:
+    """A state folder that cannot be made: a file stands where it should be."""
+    blocked = tmp_path / "state"
+    blocked.write_text("a file where the state folder should be")
+    return blocked
 
 
 @asynccontextmanager

@@ -9,7 +9,15 @@ from pathlib import Path
 import pytest
 
 from flightkit.transport import mavlink
-from tests.protocol.services.harness import GroundStation, Vehicle, connected, run, square_mission, waypoint
+from tests.protocol.services.harness import (
+    GroundStation,
+    Vehicle,
+    connected,
+    run,
+    square_mission,
+    unwritable_state_dir,
+    waypoint,
+)
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 
@@ -44,15 +52,12 @@ def test_upload_then_download_returns_the_mission(legacy_request: bool) -> None:
 
 
 def test_a_mission_that_cannot_be_saved_is_taken_and_the_ground_station_told(tmp_path: Path) -> None:
-    blocked = tmp_path / "state"
-    blocked.write_text("a file where the state folder should be")
-
     async def scenario() -> None:
-        async with connected(blocked) as (vehicle, gcs):
+        async with connected(unwritable_state_dir(tmp_path)) as (vehicle, gcs):
             since = len(gcs.log)
             assert await gcs.upload(square_mission()) == mavlink.MAV_MISSION_ACCEPTED
             await asyncio.sleep(0.05)
-            texts = [m.text for m in gcs.log[since:] if m.get_type() == "STATUSTEXT"]
+            texts = gcs.texts(since)
             assert len(vehicle.missions.items) == len(square_mission())
             assert any(t.startswith("mission not saved") for t in texts), texts
 

@@ -8,7 +8,14 @@ import struct
 from pathlib import Path
 
 from flightkit.transport import mavlink
-from tests.protocol.services.harness import connected, run, square_mission, value_of, vehicle_specs
+from tests.protocol.services.harness import (
+    connected,
+    run,
+    square_mission,
+    unwritable_state_dir,
+    value_of,
+    vehicle_specs,
+)
 
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
@@ -92,15 +99,12 @@ def test_set_out_of_range_is_refused_with_the_old_value_and_a_statustext() -> No
 
 
 def test_a_value_that_cannot_be_saved_is_set_and_the_ground_station_told(tmp_path: Path) -> None:
-    blocked = tmp_path / "state"
-    blocked.write_text("a file where the state folder should be")
-
     async def scenario() -> None:
-        async with connected(blocked) as (vehicle, gcs):
+        async with connected(unwritable_state_dir(tmp_path)) as (vehicle, gcs):
             since = len(gcs.log)
             echo = await gcs.param_set("NAV_ACC_RAD", 2.5)
             await asyncio.sleep(0.05)
-            texts = [m.text for m in gcs.log[since:] if m.get_type() == "STATUSTEXT"]
+            texts = gcs.texts(since)
             assert echo is not None and value_of(echo) == 2.5 and vehicle.params.get("NAV_ACC_RAD") == 2.5
             assert any(t.startswith("parameters not saved") for t in texts), texts
 
