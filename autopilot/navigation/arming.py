@@ -1,4 +1,7 @@
-"""Vehicle health as the commander sees it, and the pre-arm checks on it."""
+"""Arming: vehicle health as the commander sees it, the pre-arm checks on it, and the automatic disarm.
+
+All pure: the commander feeds them and acts on their answers (it arms and disarms).
+"""
 
 from __future__ import annotations
 
@@ -33,3 +36,41 @@ def prearm_failures(health: VehicleHealth, home_set: bool) -> list[str]:
     if not home_set:
         reasons.append("home position not set")
     return reasons
+
+
+class AutoDisarm:
+    """When to disarm by itself, as PX4: COM_DISARM_LAND after a landing, COM_DISARM_PRFLT when the
+    vehicle has not flown since arming; each counted from when the vehicle stands idle on the ground
+    (simulated time, s).
+    """
+
+    def __init__(self) -> None:
+        self._has_flown = False
+        self._idle_since_s: float | None = None
+
+    def armed(self) -> None:
+        """The vehicle armed: nothing flown yet, not idle yet."""
+        self._has_flown = False
+        self._idle_since_s = None
+
+    def lifted_off(self) -> None:
+        """The land detector saw the vehicle leave the ground since arming."""
+        self._has_flown = True
+
+    def update(
+        self, t_s: float, idle_on_ground: bool, disarm_land_s: float, disarm_preflight_s: float
+    ) -> str | None:
+        """At ``t_s`` (s): why to disarm now ("landed", "no takeoff"), or None.
+
+        ``idle_on_ground``: landed, not launching and no launch pending; the delays are COM_DISARM_LAND
+        and COM_DISARM_PRFLT (s; negative: never).
+        """
+        if not idle_on_ground:
+            self._idle_since_s = None
+            return None
+        if self._idle_since_s is None:
+            self._idle_since_s = t_s
+        delay_s = disarm_land_s if self._has_flown else disarm_preflight_s
+        if delay_s >= 0.0 and t_s - self._idle_since_s >= delay_s:
+            return "landed" if self._has_flown else "no takeoff"
+        return None

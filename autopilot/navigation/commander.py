@@ -1,4 +1,9 @@
-"""The commander: arming, flight modes, mission execution, landing and failsafes, on simulated time.
+"""The commander: the mode machine, on simulated time; it checks commands and applies what its pure
+parts decide.
+
+Its parts: :mod:`.arming` (pre-arm checks, automatic disarm), :mod:`.failsafe` (what to do when
+something is lost), :mod:`.launch_grid` (MIS_LAUNCH_GRID), :mod:`.offboard` (setpoint streams),
+:mod:`.mission_executor`, :mod:`.land_detector` and :mod:`.maneuvers` (the reference's segments).
 
 The wiring calls :meth:`Commander.update` at 50 Hz with the estimate, the health flags and the
 thrust fraction the position controller last commanded, and :meth:`Commander.reference` for the
@@ -16,8 +21,8 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.navigation import maneuvers, modes, offboard
-from autopilot.navigation.arming import VehicleHealth, prearm_failures
-from autopilot.navigation.config import DataLinkLossAction, LandDetectorConfig, NavigationConfig
+from autopilot.navigation.arming import AutoDisarm, VehicleHealth, prearm_failures
+from autopilot.navigation.config import LandDetectorConfig, NavigationConfig
 from autopilot.navigation.events import (
     ACCEPTED,
     ArmedChanged,
@@ -28,7 +33,9 @@ from autopilot.navigation.events import (
     Severity,
     StatusText,
 )
+from autopilot.navigation.failsafe import FailsafeAction, FailsafeInputs, FailsafeLatches, evaluate
 from autopilot.navigation.land_detector import LandDetector, LandPhase
+from autopilot.navigation.launch_grid import PendingLaunch
 from autopilot.navigation.mission_executor import Home, MissionExecutor, MissionState
 from autopilot.navigation.modes import FlightMode
 from autopilot.navigation.offboard import OffboardSetpoint
@@ -60,12 +67,10 @@ class Commander:
         self._prearm_reasons: tuple[str, ...] = tuple(
             prearm_failures(VehicleHealth(False, False, False, False), home_set=False)
         )
-        self._has_flown = False
-        self._landed_since_s: float | None = None
-        self._ekf_failsafe = False
-        self._gcs_failsafe = False
+        self._auto_disarm = AutoDisarm()
+        self._failsafes = FailsafeLatches()
         self._guided_climb = False  # a takeoff climb flown in OFFBOARD, not yet announced complete
-        self._pending_launch: tuple[int, float] | None = None  # (mission item, launch time s): see grid
+        self._pending_launch: PendingLaunch | None = None
         self._dt_s = 0.0  # since the previous update
         self._offboard = offboard.OffboardFollower()
         self._offboard_signal = False  # setpoints arrive (COM_OF_LOSS_T, from the health flags)
@@ -133,7 +138,7 @@ class Commander:
         if self._pending_launch is not None:
             self._wait_for_launch(t_s, state)
         if was_landed and not self._detector.landed:
-            self._has_flown = True
+            self._auto_disarm.lifted_off()
         elif self._detector.landed and not was_landed:
             self._say(Severity.INFO, "Landing detected")
             self._queue.reset_hold(self._pos, t_s)
@@ -223,8 +228,7 @@ class Commander:
         self._events.append(ArmedChanged(True))
         self._say(Severity.INFO, "Armed")
         self._detector.reset()
-        self._has_flown = False
-        self._landed_since_s = None
+        self._auto_disarm.armed()
         self._queue.reset_hold(self._pos, self._t_s)
         if self._mode == modes.TAKEOFF:
             self._launch_takeoff(self._config.takeoff_alt_m)
@@ -272,7 +276,7 @@ class Commander:
             return self._refuse("DENIED", f"Mode {mode.name} not supported")
         if mode == self._mode:
             return ACCEPTED
-        if self._ekf_failsafe and mode != modes.LAND:
+        if self._failsafes.estimator and mode != modes.LAND:
             return self._refuse("TEMPORARILY_REJECTED", "Mode refused: EKF failsafe, landing")
         if mode == modes.MISSION and not self._mission.items:
             return self._refuse("DENIED", "Mode refused: no mission")
@@ -304,7 +308,7 @@ class Commander:
             return self._refuse("DENIED", "Mission refused: no mission")
         if not 0 <= first < len(self._mission.items):
             return self._refuse("DENIED", f"Mission refused: no item {first}")
-        if self._ekf_failsafe:
+        if self._failsafes.estimator:
             return self._refuse("TEMPORARILY_REJECTED", "Mission refused: EKF failsafe")
         if not self._armed:
             if self._prearm_reasons:
@@ -337,7 +341,7 @@ class Commander:
             return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: no home position")
         if not self._armed or self._detector.landed:
             return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: not in air")
-        if self._ekf_failsafe:
+        if self._failsafes.estimator:
             return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: EKF failsafe")
         if (math.isfinite(lat_deg) and abs(lat_deg) > 90.0) or (
             math.isfinite(lon_deg) and abs(lon_deg) > 180.0
@@ -450,13 +454,13 @@ class Commander:
     def _wait_for_launch(self, t_s: float, state: EstimatedState) -> None:
         """Idle on the ground following the estimate (as disarmed) until the pending launch is due; a
         mode change or a disarm cancels it."""
-        assert self._pending_launch is not None
-        index, launch_s = self._pending_launch
+        pending = self._pending_launch
+        assert pending is not None
         if self._mode != modes.MISSION or not self._on_ground:
             self._pending_launch = None
-        elif t_s >= launch_s - 1e-9:
+        elif pending.due(t_s):
             self._pending_launch = None
-            self._launch_mission(index, on_grid=False)
+            self._launch_mission(pending.index, on_grid=False)
         else:
             self._hold_where_estimated(t_s, state)
 
@@ -471,9 +475,8 @@ class Commander:
         on_ground = self._on_ground
         grid_s = self._config.launch_grid_s
         if on_ground and grid_s > 0.0 and on_grid:
-            # MIS_LAUNCH_GRID: idle until the grid's next instant, then plan from where the vehicle is
-            # then, so that a ground station starting anywhere in the cell gets the same flight
-            self._pending_launch = (index, (math.floor(self._t_s / grid_s + 1e-9) + 1) * grid_s)
+            # MIS_LAUNCH_GRID: idle until the grid's next instant, then plan from where the vehicle is then
+            self._pending_launch = PendingLaunch.on_grid(index, self._t_s, grid_s)
             self._set_mode(modes.MISSION)
             self._mission.set_current(index)
             return
@@ -512,44 +515,30 @@ class Commander:
         self._queue.reset_hold(self._pos, self._t_s)
 
     def _check_failsafes(self, health: VehicleHealth) -> None:
-        """EKF or sensor loss in flight: land. GCS link loss in flight: NAV_DLL_ACT (default return)."""
-        flying = not self._detector.landed
-        ekf_bad = not (health.ekf_healthy and health.sensors_present)
-        if ekf_bad and flying and not self._ekf_failsafe:
-            self._ekf_failsafe = True
-            why = "sensors lost" if not health.sensors_present else "EKF unhealthy"
-            self._say(Severity.CRITICAL, f"Failsafe: {why}, landing")
-            if self._mode != modes.LAND:
-                self._enter_land()
-        elif not ekf_bad and self._ekf_failsafe:
-            self._ekf_failsafe = False
-            self._say(Severity.INFO, "Estimator healthy again")
-        if self._offboard.followed is not None and not health.offboard_signal_ok:
+        """Ask :func:`~.failsafe.evaluate` and apply its steps in order."""
+        verdict = evaluate(
+            FailsafeInputs(
+                health,
+                in_air=not self._detector.landed,
+                mode=self._mode,
+                home_set=self._home is not None,
+                offboard_followed=self._offboard.followed is not None,
+                guided_climb=self._guided_climb,
+                datalink_loss_action=self._config.datalink_loss_action,
+            ),
+            self._failsafes,
+        )
+        self._failsafes = verdict.latches
+        if verdict.stop_offboard:
             self._offboard.forget()
-            if flying or self._guided_climb:  # a climb under way stops too
-                self._say(Severity.CRITICAL, "Failsafe: offboard setpoints lost, holding")
+        for step in verdict.steps:
+            self._say(step.action.severity, step.reason)
+            if step.action == FailsafeAction.HOLD:
                 self._enter_hold(modes.LOITER)
-        if not health.gcs_link_ok and flying and not self._gcs_failsafe:
-            self._gcs_failsafe = True
-            self._datalink_lost()
-        elif health.gcs_link_ok and self._gcs_failsafe:
-            self._gcs_failsafe = False
-            self._say(Severity.INFO, "GCS link regained")
-
-    def _datalink_lost(self) -> None:
-        action = self._config.datalink_loss_action
-        if self._ekf_failsafe or action == DataLinkLossAction.DISABLED or self._mode == modes.LAND:
-            self._say(Severity.WARNING, "GCS link lost")
-        elif action == DataLinkLossAction.HOLD:
-            self._say(Severity.CRITICAL, "Failsafe: GCS link lost, holding")
-            self._enter_hold(modes.LOITER)
-        elif action == DataLinkLossAction.RETURN and self._home is not None:
-            self._say(Severity.CRITICAL, "Failsafe: GCS link lost, returning")
-            if self._mode != modes.RTL:
+            elif step.action == FailsafeAction.RETURN and self._mode != modes.RTL:
                 self._enter_rtl()
-        else:
-            self._say(Severity.CRITICAL, "Failsafe: GCS link lost, landing")
-            self._enter_land()
+            elif step.action == FailsafeAction.LAND and self._mode != modes.LAND:
+                self._enter_land()
 
     def _run_mode(self) -> None:
         t_s = self._t_s
@@ -595,14 +584,8 @@ class Commander:
             self._say(Severity.INFO, "Takeoff complete")
 
     def _check_auto_disarm(self) -> None:
-        """As PX4: disarm COM_DISARM_LAND after a landing, or COM_DISARM_PRFLT after arming (or after a
-        pending launch's wait) when the vehicle never left the ground."""
-        if not self._on_ground or self._pending_launch is not None:
-            self._landed_since_s = None
-            return
-        if self._landed_since_s is None:
-            self._landed_since_s = self._t_s
+        """Disarm when :class:`~.arming.AutoDisarm` says so (idle on the ground, no launch pending)."""
         c = self._config
-        delay_s = c.disarm_land_s if self._has_flown else c.disarm_preflight_s
-        if delay_s >= 0.0 and self._t_s - self._landed_since_s >= delay_s:
-            self._disarm("landed" if self._has_flown else "no takeoff")
+        idle = self._on_ground and self._pending_launch is None
+        if why := self._auto_disarm.update(self._t_s, idle, c.disarm_land_s, c.disarm_preflight_s):
+            self._disarm(why)

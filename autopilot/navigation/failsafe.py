@@ -1,0 +1,149 @@
+"""The failsafes: what the vehicle must do now that something it relies on is lost, as a pure function.
+
+:func:`evaluate` reads the health flags, the facts of the flight (in the air, mode, home, offboard
+stream) and what was already latched, and answers the steps to take, in order, each an action and
+the text the operator hears. It changes nothing: the commander calls it at every 50 Hz update and
+applies the steps (:meth:`~autopilot.navigation.commander.Commander.update`).
+
+- **Estimator or sensors lost** in the air: land where the vehicle is; latched until healthy again
+  (while latched, the commander refuses every mode but LAND).
+- **Offboard setpoints lost** (none for COM_OF_LOSS_T) while a setpoint is followed: stop following;
+  in the air, or during a climb to a setpoint, brake and hold.
+- **GCS link lost** in the air: NAV_DLL_ACT (hold, return, land or just a warning); a return without
+  home lands; during an estimator landing, or landing already, it only warns. Latched until the link
+  is back.
+
+Issue 16 plugs the geofence and the battery into :class:`FailsafeInputs` (``fence_breach``,
+``battery_remaining_frac``): both default to "nothing to report", and no rule reads them yet.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from enum import Enum
+
+from autopilot.navigation import modes
+from autopilot.navigation.arming import VehicleHealth
+from autopilot.navigation.config import DataLinkLossAction
+from autopilot.navigation.events import Severity
+from autopilot.navigation.modes import FlightMode
+
+
+class FailsafeAction(Enum):
+    """What the commander does for one failsafe step."""
+
+    NONE = "none"
+    """Nothing but tell the operator (a failsafe condition cleared)."""
+    WARN = "warn"
+    """Warn the operator; the flight goes on."""
+    HOLD = "hold"
+    """Brake and hold where the vehicle stops (AUTO.LOITER)."""
+    RETURN = "return"
+    """Return to launch (AUTO.RTL), unless returning already."""
+    LAND = "land"
+    """Land where the vehicle is (AUTO.LAND), unless landing already."""
+
+    @property
+    def severity(self) -> Severity:
+        """The STATUSTEXT severity of the step's text."""
+        return {FailsafeAction.NONE: Severity.INFO, FailsafeAction.WARN: Severity.WARNING}.get(
+            self, Severity.CRITICAL
+        )
+
+
+@dataclass(frozen=True)
+class FailsafeInputs:
+    """What the failsafes read at one update."""
+
+    health: VehicleHealth
+    """Estimator, sensors, GCS link and offboard stream."""
+    in_air: bool
+    """The land detector does not say landed."""
+    mode: FlightMode
+    """The flight mode now."""
+    home_set: bool
+    """A home to return to."""
+    offboard_followed: bool
+    """An offboard setpoint is in force (OFFBOARD follows a stream)."""
+    guided_climb: bool
+    """A takeoff climb flown in OFFBOARD is under way."""
+    datalink_loss_action: int
+    """NAV_DLL_ACT (:class:`~autopilot.navigation.config.DataLinkLossAction`)."""
+    fence_breach: str | None = None
+    """Slot for the geofence (issue 16): what is breached, e.g. "maximum altitude"; None: no breach."""
+    battery_remaining_frac: float | None = None
+    """Slot for the battery (issue 16): charge left, 0…1; None: no battery monitored."""
+
+
+@dataclass(frozen=True)
+class FailsafeLatches:
+    """Failsafes in force since they triggered, until their cause clears."""
+
+    estimator: bool = False
+    """Estimator or sensors lost in the air: landing."""
+    gcs_link: bool = False
+    """GCS link lost in the air: NAV_DLL_ACT taken."""
+
+
+@dataclass(frozen=True)
+class FailsafeStep:
+    """One thing to do: the action, and what the operator is told (STATUSTEXT)."""
+
+    action: FailsafeAction
+    reason: str
+
+
+@dataclass(frozen=True)
+class FailsafeVerdict:
+    """The answer of :func:`evaluate`."""
+
+    latches: FailsafeLatches
+    """The latches after this update: pass them to the next one."""
+    steps: tuple[FailsafeStep, ...]
+    """To apply in this order (each may change the mode the next was decided for)."""
+    stop_offboard: bool
+    """Forget the offboard setpoint in force (its stream is lost), before the steps."""
+
+
+def evaluate(inputs: FailsafeInputs, latches: FailsafeLatches) -> FailsafeVerdict:
+    """The failsafe steps for ``inputs``, given the ``latches`` of the previous update (see the module
+    docstring). Each step is decided on the mode the steps before it leave."""
+    health, in_air = inputs.health, inputs.in_air
+    mode, followed = inputs.mode, inputs.offboard_followed
+    estimator, gcs_link = latches.estimator, latches.gcs_link
+    steps: list[FailsafeStep] = []
+    estimator_bad = not (health.ekf_healthy and health.sensors_present)
+    if estimator_bad and in_air and not estimator:
+        estimator = True
+        why = "sensors lost" if not health.sensors_present else "EKF unhealthy"
+        steps.append(FailsafeStep(FailsafeAction.LAND, f"Failsafe: {why}, landing"))
+        if mode != modes.LAND:
+            mode, followed = modes.LAND, False  # a mode change forgets the offboard setpoint
+    elif not estimator_bad and estimator:
+        estimator = False
+        steps.append(FailsafeStep(FailsafeAction.NONE, "Estimator healthy again"))
+    stop_offboard = followed and not health.offboard_signal_ok
+    if stop_offboard and (in_air or inputs.guided_climb):  # a climb under way stops too
+        steps.append(FailsafeStep(FailsafeAction.HOLD, "Failsafe: offboard setpoints lost, holding"))
+        mode = modes.LOITER
+    if not health.gcs_link_ok and in_air and not gcs_link:
+        gcs_link = True
+        steps.append(_datalink_lost(inputs.datalink_loss_action, estimator, mode, inputs.home_set))
+    elif health.gcs_link_ok and gcs_link:
+        gcs_link = False
+        steps.append(FailsafeStep(FailsafeAction.NONE, "GCS link regained"))
+    return FailsafeVerdict(
+        dataclasses.replace(latches, estimator=estimator, gcs_link=gcs_link), tuple(steps), stop_offboard
+    )
+
+
+def _datalink_lost(action: int, estimator: bool, mode: FlightMode, home_set: bool) -> FailsafeStep:
+    """NAV_DLL_ACT's step: a warning only while the estimator failsafe lands or the vehicle lands."""
+    if estimator or action == DataLinkLossAction.DISABLED or mode == modes.LAND:
+        return FailsafeStep(FailsafeAction.WARN, "GCS link lost")
+    if action == DataLinkLossAction.HOLD:
+        return FailsafeStep(FailsafeAction.HOLD, "Failsafe: GCS link lost, holding")
+    if action == DataLinkLossAction.RETURN and home_set:
+        return FailsafeStep(FailsafeAction.RETURN, "Failsafe: GCS link lost, returning")
+    return FailsafeStep(FailsafeAction.LAND, "Failsafe: GCS link lost, landing")
