@@ -1,4 +1,4 @@
-"""PX4 custom-mode encoding, DO_SET_MODE decoding and the pre-arm checks."""
+"""PX4 custom-mode encoding, DO_SET_MODE decoding, the pre-arm checks and the automatic disarm's timing."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.navigation import modes
-from autopilot.navigation.arming import VehicleHealth, prearm_failures
+from autopilot.navigation.arming import AutoDisarm, VehicleHealth, prearm_failures
 from autopilot.navigation.modes import FlightMode, decode_custom_mode, decode_set_mode, encode_custom_mode
 
 CUSTOM = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -75,3 +75,45 @@ def test_prearm_checks_name_every_failing_check() -> None:
     broken = VehicleHealth(ekf_healthy=False, gps_fix_ok=False, sensors_present=False, gcs_link_ok=True)
     reasons = prearm_failures(broken, home_set=False)
     assert reasons == ["sensors missing", "no 3D GPS fix", "EKF not healthy", "home position not set"]
+
+
+LAND_S, PREFLIGHT_S = 2.0, 10.0  # COM_DISARM_LAND, COM_DISARM_PRFLT
+
+
+def idle_until_disarm(auto: AutoDisarm, start_s: float, land_s: float = LAND_S) -> tuple[float, str] | None:
+    """Feed 50 Hz updates idle on the ground from ``start_s`` for 30 s: (time, reason) of the disarm."""
+    for k in range(1500):
+        t_s = start_s + k * 0.02
+        if why := auto.update(t_s, True, land_s, PREFLIGHT_S):
+            return t_s, why
+    return None
+
+
+def test_armed_and_never_flown_disarms_com_disarm_prflt_after_it_stands_idle() -> None:
+    # GIVEN a vehicle just armed WHEN it stands idle on the ground from 3 s on
+    auto = AutoDisarm()
+    auto.armed()
+    # THEN it disarms COM_DISARM_PRFLT later, for "no takeoff"
+    assert idle_until_disarm(auto, 3.0) == (pytest.approx(3.0 + PREFLIGHT_S), "no takeoff")
+
+
+def test_after_a_flight_disarms_com_disarm_land_after_touchdown() -> None:
+    auto = AutoDisarm()
+    auto.armed()
+    assert auto.update(0.0, False, LAND_S, PREFLIGHT_S) is None  # climbing
+    auto.lifted_off()
+    assert idle_until_disarm(auto, 40.0) == (pytest.approx(40.0 + LAND_S), "landed")
+    auto.armed()  # a new arming forgets the flight
+    assert idle_until_disarm(auto, 60.0) == (pytest.approx(60.0 + PREFLIGHT_S), "no takeoff")
+
+
+def test_leaving_idle_restarts_the_count_and_a_negative_delay_never_disarms() -> None:
+    auto = AutoDisarm()
+    auto.armed()
+    assert auto.update(0.0, True, LAND_S, PREFLIGHT_S) is None
+    assert auto.update(9.0, False, LAND_S, PREFLIGHT_S) is None  # a launch is pending or under way
+    assert auto.update(10.0, True, LAND_S, PREFLIGHT_S) is None  # counted from 10 s now, not 0 s
+    assert auto.update(19.98, True, LAND_S, PREFLIGHT_S) is None
+    assert auto.update(20.0, True, LAND_S, PREFLIGHT_S) == "no takeoff"
+    auto.lifted_off()
+    assert idle_until_disarm(auto, 30.0, land_s=-1.0) is None
