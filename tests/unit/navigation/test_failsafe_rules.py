@@ -161,6 +161,10 @@ def test_each_step_is_decided_on_the_mode_the_steps_before_leave() -> None:
     # AND a hold for the stream comes before NAV_DLL_ACT's return
     held = evaluate(inputs(FOLLOWING, offboard_signal_ok=False, gcs_link_ok=False), CLEAR)
     assert [s.action for s in held.steps] == [HOLD, RETURN]
+    # (the hold leaves LAND too, so the link loss returns rather than warns)
+    from_land = dataclasses.replace(FOLLOWING, mode=modes.LAND)
+    held_from_land = evaluate(inputs(from_land, offboard_signal_ok=False, gcs_link_ok=False), CLEAR)
+    assert [s.action for s in held_from_land.steps] == [HOLD, RETURN]
 
 
 def test_the_operator_hears_failsafes_as_critical_and_recoveries_as_info() -> None:

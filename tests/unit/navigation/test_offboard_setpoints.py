@@ -175,6 +175,24 @@ def test_a_climb_to_a_setpoint_that_fails_is_not_retried(vehicle: IdealVehicle) 
     assert not c.armed and "Disarmed (no takeoff)" in vehicle.texts()
 
 
+def test_a_stream_started_again_after_a_loss_is_followed_anew(vehicle: IdealVehicle) -> None:
+    c = vehicle.commander
+    c.set_mode(*modes.OFFBOARD)
+    c.arm()
+    vehicle.stuck = True
+    climb = OffboardSetpoint(pos_ned_m=(0.0, 0.0, -4.0))
+    stream(vehicle, climb, 3.0)
+    assert "Takeoff failed: still on ground" in vehicle.texts()
+    # WHEN the stream stops on the ground (no failsafe there) and then comes back with the same setpoint
+    vehicle.health = HEALTHY
+    vehicle.run_for(0.2)
+    assert "Failsafe: offboard setpoints lost, holding" not in vehicle.texts() and c.mode == modes.OFFBOARD
+    vehicle.stuck = False
+    stream(vehicle, climb, 4.0)
+    # THEN it is a new stream: its climb is flown
+    assert vehicle.texts().count("Takeoff to 4.0 m") == 2 and vehicle.height_m == pytest.approx(4.0)
+
+
 def test_nav_takeoff_is_not_undone_by_the_streams_ground_setpoint(vehicle: IdealVehicle) -> None:
     c = vehicle.commander
     c.set_mode(*modes.OFFBOARD)
