@@ -16,7 +16,6 @@ from autopilot.command_handlers import FlightCommands
 from autopilot.estimation.config import EkfConfig
 from autopilot.flight import CONTROL_CONFIGS, FlightCore, Motors
 from autopilot.hil import GeodeticOrigin, HilLink
-from autopilot.navigation import modes
 from autopilot.navigation.config import CONFIG_CLASSES as NAVIGATION_CONFIGS
 from autopilot.navigation.config import ControllerType
 from autopilot.navigation.events import (
@@ -32,7 +31,9 @@ from autopilot.services.commands import CommandServer
 from autopilot.services.failsafe_config import FailsafeConfig
 from autopilot.services.identity import autopilot_version_message
 from autopilot.services.links import LinkSet
-from autopilot.services.missions import MissionServer, MissionStore
+from autopilot.services.mission_items import MissionType
+from autopilot.services.mission_protocol import MissionServer
+from autopilot.services.mission_store import MissionStore
 from autopilot.services.offboard import OffboardConfig, OffboardServer
 from autopilot.services.params import ParamServer, ParamStore
 from autopilot.services.statustext import StatusText
@@ -49,7 +50,6 @@ CONFIG_CLASSES = (*NAVIGATION_CONFIGS, *CONTROL_CONFIGS, EkfConfig, FailsafeConf
 """Every config dataclass whose fields are parameters, in the order the parameter list shows them."""
 
 HEARTBEAT_PERIOD_S = 1.0
-MISSION_MODE_ACTIVE, MISSION_MODE_SUSPENDED = 1, 2
 
 
 class Autopilot:
@@ -66,7 +66,7 @@ class Autopilot:
         self.core = FlightCore(self.params.values(), load_airframe())
         self.commander = self.core.commander
         self.missions = MissionStore(opts.state_dir)
-        self.mission_server = MissionServer(links, self.missions, self.text)
+        self.mission_server = MissionServer(links, self.missions, self.commander, self.text)
         self.commands = CommandServer(links, self.text)
         self.offboard = OffboardServer(
             links, self.text, self.commander,
@@ -74,12 +74,10 @@ class Autopilot:
         )
         self.streams = StreamScheduler(links)
         self.telemetry = Telemetry(self.core, links)
-        self._reporting_progress = False
         self._wire(opts)
 
     def _wire(self, opts: argparse.Namespace) -> None:
         FlightCommands(self.commander).register(self.commands)
-        self.mission_server.register_commands(self.commands)
         self.telemetry.register(self.streams)
         self.streams.add(
             mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, self.mission_server.mission_current_message, 1.0
@@ -90,17 +88,11 @@ class Autopilot:
         )
         self.streams.register_commands(self.commands)
         self.params.add_listener(lambda name, value: self.core.apply_parameters(self.params.values(), name))
-        self.missions.add_items_listener(lambda items: self.commander.set_mission(list(items)))
-        self.missions.add_current_listener(self._on_store_current)
-        self.commander.set_mission(list(self.missions.items))
+        self.missions.add_listener(MissionType.MISSION, lambda items: self.commander.set_mission(list(items)))
+        self.commander.set_mission(list(self.missions.items(MissionType.MISSION)))
         self.core.on_events = self._on_events
         self.core.gcs_link_ok = self.gcs_link_ok
         self.core.offboard_signal_ok = self.offboard.signal_ok
-
-    def _on_store_current(self, seq: int) -> None:
-        """A ground station set the current item (not the commander reporting its progress)."""
-        if not self._reporting_progress and seq != self.commander.mission_current_seq:
-            self.commander.set_mission_current(seq)
 
     def _on_events(self, events: list[Event]) -> None:
         for event in events:
@@ -110,17 +102,10 @@ class Autopilot:
             elif isinstance(event, ItemReached):
                 self.mission_server.item_reached(event.seq)
             elif isinstance(event, MissionCurrentChanged):
-                self._reporting_progress = True
-                try:
-                    self.missions.set_current(event.seq)
-                finally:
-                    self._reporting_progress = False
-                active = self.commander.mode == modes.MISSION
-                self.mission_server.set_mission_state(
-                    event.mission_state, MISSION_MODE_ACTIVE if active else MISSION_MODE_SUSPENDED
-                )
+                self.mission_server.report_progress()
             elif isinstance(event, ModeChanged | ArmedChanged):
                 self.send_heartbeat()
+                self.mission_server.report_progress()  # mission_mode follows the flight mode
                 log.info("%s", event)
 
     def on_origin(self, origin: GeodeticOrigin) -> None:

@@ -47,6 +47,7 @@ class FlightCommands:
             mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: self.return_to_launch,
             mavlink.MAV_CMD_DO_SET_MODE: self.set_mode,
             mavlink.MAV_CMD_MISSION_START: self.mission_start,
+            mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: self.set_mission_current,
             mavlink.MAV_CMD_DO_REPOSITION: self.reposition,
             mavlink.MAV_CMD_DO_CHANGE_SPEED: self.change_speed,
         }
@@ -101,6 +102,15 @@ class FlightCommands:
         """MISSION_START from item param1 (0 or NaN: the first)."""
         first = request.params[0]
         return _result(self.commander.start_mission(int(first) if math.isfinite(first) else 0))
+
+    def set_mission_current(self, request: CommandRequest) -> CommandResult:
+        """DO_SET_MISSION_CURRENT to item param1 (-1: no change); a mission in flight continues from it."""
+        seq = request.params[0]
+        if seq == -1.0:
+            return CommandResult.accepted()
+        if not float(seq).is_integer():
+            return CommandResult.denied(f"No mission item {seq:g}")
+        return _result(self.commander.set_mission_current(int(seq)))
 
     def reposition(self, request: CommandRequest) -> CommandResult:
         """DO_REPOSITION to param5/6 lat/lon (NaN: here) and param7 altitude."""

@@ -31,18 +31,6 @@ from flightkit.frames import geodetic_to_ned
 Home = tuple[float, float, float]
 """(lat deg, lon deg, alt m AMSL)."""
 
-SUPPORTED_COMMANDS = frozenset(
-    {
-        mavlink.MAV_CMD_NAV_WAYPOINT,
-        mavlink.MAV_CMD_NAV_LOITER_TIME,
-        mavlink.MAV_CMD_NAV_TAKEOFF,
-        mavlink.MAV_CMD_NAV_LAND,
-        mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-        mavlink.MAV_CMD_DO_CHANGE_SPEED,
-    }
-)
-
-
 class MissionState(IntEnum):
     """MISSION_STATE (MISSION_CURRENT.mission_state)."""
 
@@ -104,7 +92,11 @@ def speed_change_limits(item: MissionItem, limits: MotionLimits, config: Navigat
 
 
 class MissionExecutor:
-    """Walks a mission: plans into ``queue``, reports via ``emit``, passes speed changes to ``set_limits``."""
+    """Walks a mission: plans into ``queue``, reports via ``emit``, passes speed changes to ``set_limits``.
+
+    The executor owns the mission's current item (the stored mission is items only; MISSION_CURRENT
+    reports this one). It is not persisted: a restarted autopilot starts its mission at item 0.
+    """
 
     def __init__(
         self,

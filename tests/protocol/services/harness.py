@@ -2,8 +2,9 @@
 spec's client side with pymavlink, and a seeded lossy UDP proxy between them.
 
 - :class:`Vehicle`: a LinkSet with every service of ``autopilot.services`` (real ParamStore,
-  MissionStore, a CommandServer with small real handlers, a StreamScheduler), announcing itself with
-  a HEARTBEAT every few wall milliseconds so udpin peers learn its address.
+  MissionStore, a CommandServer with small real handlers, a StreamScheduler; :class:`FlightStandIn`
+  in the place of the flight logic), announcing itself with a HEARTBEAT every few wall milliseconds
+  so udpin peers learn its address.
 - :class:`GroundStation`: a ``udpin`` MavlinkUdp (sysid 255, comp 190) with the client halves of the
   mission, parameter and command protocols, each with the spec's timeout/retry loop.
 - :class:`LossyProxy`: forwards datagrams both ways and drops a seeded fraction in each direction.
@@ -22,13 +23,18 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.navigation import modes
 from autopilot.navigation.config import NavigationConfig
+from autopilot.navigation.events import ACCEPTED, CommandOutcome
+from autopilot.navigation.modes import FlightMode
 from autopilot.paramspec import ParamSpec, param, specs_of
 from autopilot.services.commands import CommandRequest, CommandResult, CommandServer
 from autopilot.services.failsafe_config import FailsafeConfig
 from autopilot.services.identity import autopilot_version_message
 from autopilot.services.links import LinkSet
-from autopilot.services.missions import MissionServer, MissionStore
+from autopilot.services.mission_items import MissionType
+from autopilot.services.mission_protocol import MissionServer
+from autopilot.services.mission_store import Items, MissionStore
 from autopilot.services.params import ParamServer, ParamStore, decode_value
 from autopilot.services.statustext import StatusText
 from autopilot.services.streams import StreamScheduler
@@ -83,6 +89,31 @@ class RepositionHandler:
         return CommandResult.accepted()
 
 
+@dataclass
+class FlightStandIn:
+    """The flight logic's side of the mission (a :class:`MissionFlight`) for a rig that flies nothing:
+    it owns the current item (item 0 again on every new mission) and reports what a test sets."""
+
+    store: MissionStore
+    mission_current_seq: int = 0
+    mission_state: int = mavlink.MISSION_STATE_NOT_STARTED
+    mode: FlightMode = modes.LOITER
+
+    def __post_init__(self) -> None:
+        self.store.add_listener(MissionType.MISSION, self._on_new_mission)
+
+    def _on_new_mission(self, items: Items) -> None:
+        self.mission_current_seq = 0
+        self.mission_state = mavlink.MISSION_STATE_NOT_STARTED
+
+    def set_mission_current(self, seq: int) -> CommandOutcome:
+        count = len(self.store.items(MissionType.MISSION))
+        if not 0 <= seq < count:
+            return CommandOutcome(False, "DENIED", f"No mission item {seq} ({count} items)")
+        self.mission_current_seq = seq
+        return ACCEPTED
+
+
 def broken_handler(request: CommandRequest) -> CommandResult:
     """A handler with a bug (MAV_CMD_USER_1)."""
     raise RuntimeError("handler bug")
@@ -99,8 +130,10 @@ class Vehicle:
         self.params = ParamStore(vehicle_specs(), state_dir)
         self.param_server = ParamServer(links, self.params, self.statustext, send_interval_s=0.001)
         self.missions = MissionStore(state_dir)
+        self.flight = FlightStandIn(self.missions)
         self.mission_server = MissionServer(
-            links, self.missions, self.statustext, retry_timeout_s=retry_timeout_s, max_retries=max_retries
+            links, self.missions, self.flight, self.statustext,
+            retry_timeout_s=retry_timeout_s, max_retries=max_retries,
         )
         self.commands = CommandServer(links, self.statustext)
         self.arm = ArmHandler()
@@ -108,7 +141,6 @@ class Vehicle:
         self.commands.register(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, self.arm)
         self.commands.register(mavlink.MAV_CMD_DO_REPOSITION, self.reposition)
         self.commands.register(mavlink.MAV_CMD_USER_1, broken_handler)
-        self.mission_server.register_commands(self.commands)
         self.streams = StreamScheduler(links)
         self.streams.add(mavlink.MAVLINK_MSG_ID_ATTITUDE, self._attitude, 20.0)
         self.streams.add(
@@ -222,6 +254,35 @@ def square_mission(n: int = 4) -> list[dict]:
         )
     )
     return items
+
+
+def fence_item(
+    seq: int, command: int, param1: float, lat_deg: float, lon_deg: float, **fields: float
+) -> dict:
+    """Fields of a fence MISSION_ITEM_INT (param1 = vertex count or radius m) in GLOBAL_INT."""
+    item = waypoint(seq, lat_deg, lon_deg, 0.0, command=command, frame=mavlink.MAV_FRAME_GLOBAL_INT)
+    item.update(param1=param1, param4=0.0, **fields)
+    return item
+
+
+def square_fence() -> list[dict]:
+    """A 4-vertex inclusion polygon around the square, an exclusion circle inside it, a return point."""
+    corners = [(47.397, 8.545), (47.3985, 8.545), (47.3985, 8.5465), (47.397, 8.5465)]
+    polygon = [
+        fence_item(k, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 4.0, lat, lon)
+        for k, (lat, lon) in enumerate(corners)
+    ]
+    circle = fence_item(4, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 8.0, 47.39775, 8.54575)
+    ret = fence_item(5, mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT, 0.0, 47.397742, 8.545594, z=10.0)
+    return [*polygon, circle, ret]
+
+
+def rally_points() -> list[dict]:
+    """Two NAV_RALLY_POINTs 10 m above home."""
+    return [
+        waypoint(k, 47.3978 + 1e-4 * k, 8.5456, 10.0, command=mavlink.MAV_CMD_NAV_RALLY_POINT, param4=0.0)
+        for k in range(2)
+    ]
 
 
 class GroundStation:

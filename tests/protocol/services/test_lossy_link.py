@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
+from autopilot.services.mission_items import MissionType
 from flightkit.transport import mavlink
 from tests.protocol.services.harness import (
     GroundStation,
@@ -53,7 +54,8 @@ def test_mission_upload_and_download_complete() -> None:
             downloaded = await gcs.download(retries=RETRIES)
 
             assert result == mavlink.MAV_MISSION_ACCEPTED
-            assert [it.command for it in vehicle.missions.items] == [i["command"] for i in items]
+            stored = vehicle.missions.items(MissionType.MISSION)
+            assert [it.command for it in stored] == [i["command"] for i in items]
             assert isinstance(downloaded, list)
             assert [(m.seq, m.command, m.x, m.y) for m in downloaded] == [
                 (i["seq"], i["command"], i["x"], i["y"]) for i in items

@@ -1,4 +1,5 @@
-"""MAVSDK 3 (its own mavsdk_server) as the ground station: missions and parameters as MAVSDK does them.
+"""MAVSDK 3 (its own mavsdk_server) as the ground station: missions, geofences and parameters as MAVSDK
+does them.
 
 MAVSDK decides the parameter encoding from HEARTBEAT.autopilot, not from the capability bits: for
 anything but ArduPilot it decodes INT32 values bytewise. These tests pin what works with each
@@ -17,8 +18,10 @@ from pathlib import Path
 import mavsdk
 import pytest
 from mavsdk import System
+from mavsdk.geofence import Circle, FenceType, GeofenceData, Point, Polygon
 from mavsdk.mission import MissionItem, MissionPlan
 
+from autopilot.services.mission_items import MissionType
 from autopilot.services.params import ParamEncoding
 from flightkit.transport import mavlink
 from tests.protocol.services.harness import Vehicle, run
@@ -84,7 +87,7 @@ def test_mavsdk_uploads_downloads_and_clears_a_mission_and_sets_a_float_paramete
         async with mavsdk_connected(ParamEncoding.C_CAST) as (vehicle, drone):
             plan = MissionPlan([_waypoint(47.3977, 8.5456), _waypoint(47.3978, 8.5457)])
             await drone.mission.upload_mission(plan)
-            commands = [it.command for it in vehicle.missions.items]
+            commands = [it.command for it in vehicle.missions.items(MissionType.MISSION)]
             assert (
                 commands.count(mavlink.MAV_CMD_NAV_WAYPOINT) == 2
             )  # each with a DO_CHANGE_SPEED in MISSION frame
@@ -99,7 +102,7 @@ def test_mavsdk_uploads_downloads_and_clears_a_mission_and_sets_a_float_paramete
             assert [i.speed_m_s for i in downloaded.mission_items] == [2.0, 2.0]
 
             await drone.mission.clear_mission()
-            assert vehicle.missions.items == ()
+            assert vehicle.missions.items(MissionType.MISSION) == ()
 
             await drone.param.set_param_float("NAV_ACC_RAD", 2.0)
             assert vehicle.params.get("NAV_ACC_RAD") == 2.0
@@ -115,5 +118,32 @@ def test_mavsdk_reads_and_sets_int_parameters_with_bytewise_encoding() -> None:
             await drone.param.set_param_int("CTRL_TYPE", 0)
             assert vehicle.params.get("CTRL_TYPE") == 0
             assert await drone.param.get_param_int("CTRL_TYPE") == 0
+
+    run(scenario, timeout_s=20.0)
+
+
+def test_mavsdk_uploads_and_clears_a_geofence_beside_the_mission() -> None:
+    async def scenario() -> None:
+        async with mavsdk_connected(ParamEncoding.C_CAST) as (vehicle, drone):
+            await drone.mission.upload_mission(MissionPlan([_waypoint(47.3977, 8.5456)]))
+            corners = [Point(47.3970, 8.5450), Point(47.3985, 8.5450), Point(47.3985, 8.5465)]
+            keep_out = Circle(Point(47.39775, 8.54575), 8.0, FenceType.EXCLUSION)
+
+            await drone.geofence.upload_geofence(
+                GeofenceData([Polygon(corners, FenceType.INCLUSION)], [keep_out])
+            )
+
+            fence = vehicle.missions.items(MissionType.FENCE)
+            vertex, circle = (
+                mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+            )
+            assert [it.command for it in fence] == [vertex, vertex, vertex, circle]
+            assert [round(it.lat_deg, 7) for it in fence[:3]] == [p.latitude_deg for p in corners]
+            assert fence[3].params[0] == 8.0
+            assert len(vehicle.missions.items(MissionType.MISSION)) >= 1
+
+            await drone.geofence.clear_geofence()
+            assert vehicle.missions.items(MissionType.FENCE) == ()
+            assert len(vehicle.missions.items(MissionType.MISSION)) >= 1
 
     run(scenario, timeout_s=20.0)

@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from autopilot.paramspec import ParamSpec
-from autopilot.services.missions import MissionStore, check_item
+from autopilot.services.mission_items import ItemSequence, MissionType, check_item, first_rejection
+from autopilot.services.mission_store import MissionStore
 from autopilot.services.params import ParamEncoding, ParamStore, decode_value, encode_value
 from autopilot.services.statustext import split_text
 from autopilot.topics import MissionItem
@@ -127,6 +128,8 @@ def test_text_chunks() -> None:
 
 # -- MissionStore ---------------------------------------------------------------------------------------
 
+MISSION, FENCE, RALLY = MissionType.MISSION, MissionType.FENCE, MissionType.RALLY
+
 
 def _item(seq: int, command: int = mavlink.MAV_CMD_NAV_WAYPOINT, **kw: object) -> MissionItem:
     fields: dict = dict(
@@ -157,8 +160,8 @@ def test_mission_persists_with_nan_fields_and_reloads(tmp_path: Path) -> None:
             alt_relative=False,
         ),
     ]
-    MissionStore(tmp_path).replace(items)
-    reloaded = MissionStore(tmp_path).items
+    MissionStore(tmp_path).replace(MISSION, items)
+    reloaded = MissionStore(tmp_path).items(MISSION)
     assert [(i.seq, i.command, i.frame) for i in reloaded] == [(i.seq, i.command, i.frame) for i in items]
     assert (
         math.isnan(reloaded[0].lat_deg) and math.isnan(reloaded[1].params[3]) and reloaded[1].lat_deg == 47.4
@@ -168,31 +171,32 @@ def test_mission_persists_with_nan_fields_and_reloads(tmp_path: Path) -> None:
 def test_a_stored_mission_that_no_longer_validates_is_ignored(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
-    MissionStore(tmp_path).replace([_item(0), _item(1)])
+    MissionStore(tmp_path).replace(MISSION, [_item(0), _item(1)])
     data = json.loads((tmp_path / "mission.json").read_text())
     data["items"][1]["command"] = mavlink.MAV_CMD_DO_SET_SERVO
     (tmp_path / "mission.json").write_text(json.dumps(data))
     with caplog.at_level(logging.WARNING):
-        assert MissionStore(tmp_path).items == ()
+        assert MissionStore(tmp_path).items(MISSION) == ()
     assert "UNSUPPORTED" in caplog.text
 
 
 def test_store_refuses_invalid_missions_and_reports_changes() -> None:
     store = MissionStore(max_items=3)
     seen_items: list[int] = []
-    seen_current: list[int] = []
-    store.add_items_listener(lambda items: seen_items.append(len(items)))
-    store.add_current_listener(seen_current.append)
+    seen_fence: list[int] = []
+    store.add_listener(MISSION, lambda items: seen_items.append(len(items)))
+    store.add_listener(FENCE, lambda items: seen_fence.append(len(items)))
 
     with pytest.raises(ValueError, match="seq"):
-        store.replace([_item(1)])
+        store.replace(MISSION, [_item(1)])
     with pytest.raises(ValueError, match="at most 3"):
-        store.replace([_item(k) for k in range(4)])
-    store.replace([_item(0), _item(1)])
-    assert store.set_current(1) and not store.set_current(2) and store.current_seq == 1
-    store.clear()
+        store.replace(MISSION, [_item(k) for k in range(4)])
+    with pytest.raises(ValueError, match="UNSUPPORTED"):  # a waypoint is no fence item
+        store.replace(FENCE, [_item(0)])
+    store.replace(MISSION, [_item(0), _item(1)])
+    store.clear(MISSION)
 
-    assert seen_items == [2, 0] and seen_current == [1, 0]
+    assert seen_items == [2, 0] and seen_fence == []
 
 
 @pytest.mark.parametrize(
@@ -226,3 +230,134 @@ def test_store_refuses_invalid_missions_and_reports_changes() -> None:
 )
 def test_check_item(item: MissionItem, result: int) -> None:
     assert check_item(item) == result
+
+
+MISSION_JSON_BEFORE_FENCES = """{
+ "items": [
+  {"seq": 0, "command": 22, "frame": 6, "params": [0.0, 0.0, 0.0, null], "lat_deg": null,
+   "lon_deg": null, "alt_m": 5.0, "alt_relative": true, "autocontinue": true},
+  {"seq": 1, "command": 16, "frame": 6, "params": [0.0, 0.5, 0.0, null], "lat_deg": 47.3978,
+   "lon_deg": 8.5456, "alt_m": 5.0, "alt_relative": true, "autocontinue": true}
+ ]
+}"""
+
+
+def _vertex(seq: int, count: float, lat_deg: float, lon_deg: float, **kw: object) -> MissionItem:
+    command = kw.pop("command", mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION)
+    fields: dict = dict(params=(count, 0.0, 0.0, 0.0), lat_deg=lat_deg, lon_deg=lon_deg, alt_m=0.0)
+    fields.update(kw)
+    return _item(seq, command, **fields)  # type: ignore[arg-type]
+
+
+def _polygon(first_seq: int, n: int = 4, **kw: object) -> list[MissionItem]:
+    return [_vertex(first_seq + k, n, 47.397 + 1e-3 * k, 8.545 + 1e-3 * (k % 2), **kw) for k in range(n)]
+
+
+def _circle(seq: int, radius_m: float, **kw: object) -> MissionItem:
+    command = kw.pop("command", mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION)
+    fields: dict = dict(params=(radius_m, 0.0, 0.0, 0.0), alt_m=0.0)
+    fields.update(kw)
+    return _item(seq, command, **fields)  # type: ignore[arg-type]
+
+
+def test_a_mission_file_written_before_fences_existed_still_loads(tmp_path: Path) -> None:
+    (tmp_path / "mission.json").write_text(MISSION_JSON_BEFORE_FENCES)
+    store = MissionStore(tmp_path)
+    takeoff, waypoint = store.items(MISSION)
+    assert takeoff.command == mavlink.MAV_CMD_NAV_TAKEOFF and math.isnan(takeoff.lat_deg)
+    assert waypoint.lat_deg == 47.3978 and waypoint.params[1] == 0.5
+    assert store.items(FENCE) == () and store.items(RALLY) == ()
+
+
+def test_each_type_is_kept_in_its_own_file_and_reloads_without_touching_the_others(tmp_path: Path) -> None:
+    fence = [*_polygon(0), _circle(4, 15.0), _item(5, mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT)]
+    rally = [_item(0, mavlink.MAV_CMD_NAV_RALLY_POINT, params=(0.0, 0.0, 0.0, 0.0), alt_m=12.0)]
+    store = MissionStore(tmp_path)
+    store.replace(MISSION, [_item(0), _item(1)])
+    store.replace(FENCE, fence)
+    store.replace(RALLY, rally)
+    store.clear(MISSION)
+
+    reloaded = MissionStore(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fence.json", "mission.json", "rally.json"]
+    assert reloaded.items(MISSION) == ()
+    assert reloaded.items(FENCE) == tuple(fence)
+    assert reloaded.items(RALLY)[0].alt_m == 12.0
+
+
+INCLUSION = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+EXCLUSION = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+CIRCLE_INCLUSION = mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+RETURN_POINT = mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT
+
+
+@pytest.mark.parametrize(
+    ("item", "result"),
+    [
+        (_vertex(0, 3.0, 47.4, 8.5), mavlink.MAV_MISSION_ACCEPTED),
+        (_vertex(0, 2.0, 47.4, 8.5), mavlink.MAV_MISSION_INVALID_PARAM1),  # a polygon has 3 vertices or more
+        (_vertex(0, 3.5, 47.4, 8.5), mavlink.MAV_MISSION_INVALID_PARAM1),
+        (_vertex(0, math.nan, 47.4, 8.5), mavlink.MAV_MISSION_INVALID_PARAM1),
+        (_vertex(0, 3.0, math.nan, 8.5), mavlink.MAV_MISSION_INVALID_PARAM5_X),
+        (_vertex(0, 3.0, 47.4, 8.5, alt_m=math.nan), mavlink.MAV_MISSION_ACCEPTED),  # altitude unused
+        (_vertex(0, 3.0, 47.4, 8.5, params=(3.0, -1.0, 0.0, 0.0)), mavlink.MAV_MISSION_INVALID_PARAM2),
+        (_vertex(0, 3, 47.4, 8.5, frame=mavlink.MAV_FRAME_LOCAL_NED), mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
+        (_circle(0, 10.0), mavlink.MAV_MISSION_ACCEPTED),
+        (_circle(0, 0.0), mavlink.MAV_MISSION_INVALID_PARAM1),
+        (_circle(0, -5.0), mavlink.MAV_MISSION_INVALID_PARAM1),
+        (_circle(0, math.nan, command=CIRCLE_INCLUSION), mavlink.MAV_MISSION_INVALID_PARAM1),
+        (_item(0, RETURN_POINT, alt_m=math.nan), mavlink.MAV_MISSION_INVALID_PARAM7),
+        (_item(0), mavlink.MAV_MISSION_UNSUPPORTED),  # a waypoint is no fence item
+    ],
+)
+def test_check_fence_item(item: MissionItem, result: int) -> None:
+    assert check_item(item, FENCE) == result
+
+
+def test_rally_points_take_a_position_and_altitude_and_nothing_else() -> None:
+    rally = _item(0, mavlink.MAV_CMD_NAV_RALLY_POINT)
+    assert check_item(rally, RALLY) == mavlink.MAV_MISSION_ACCEPTED
+    assert check_item(rally, FENCE) == mavlink.MAV_MISSION_UNSUPPORTED
+    assert check_item(_item(0), RALLY) == mavlink.MAV_MISSION_UNSUPPORTED
+    assert check_item(_item(0, mavlink.MAV_CMD_NAV_RALLY_POINT, lon_deg=200.0), RALLY) == (
+        mavlink.MAV_MISSION_INVALID_PARAM6_Y
+    )
+
+
+POLYGON_SEQUENCES = {  # name: (fence items, (seq, result) of the first rejection or None)
+    "two polygons of one kind, back to back": (_polygon(0, 3) + _polygon(3, 4), None),
+    "an inclusion then an exclusion polygon": (_polygon(0, 3) + _polygon(3, 3, command=EXCLUSION), None),
+    "a vertex disagrees on the count": (
+        _polygon(0, 4)[:2] + [_vertex(2, 3.0, 47.39, 8.54)] + _polygon(0, 4)[3:],
+        (2, mavlink.MAV_MISSION_INVALID_PARAM1),
+    ),
+    "a vertex disagrees on the group": (
+        _polygon(0, 3)[:2] + [_vertex(2, 3.0, 47.39, 8.54, params=(3.0, 1.0, 0.0, 0.0))],
+        (2, mavlink.MAV_MISSION_INVALID_PARAM2),
+    ),
+    "a circle inside a polygon": (
+        _polygon(0, 4)[:2] + [_circle(2, 10.0)],
+        (2, mavlink.MAV_MISSION_INVALID_PARAM1),
+    ),
+    "the list ends inside a polygon": (_polygon(0, 4)[:3], (2, mavlink.MAV_MISSION_INVALID_PARAM1)),
+    "two return points": (
+        [_item(0, mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT), _item(1, mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT)],
+        (1, mavlink.MAV_MISSION_ERROR),
+    ),
+}
+
+
+@pytest.mark.parametrize("name", POLYGON_SEQUENCES)
+def test_a_polygon_s_vertices_come_together_with_one_count(name: str) -> None:
+    items, expected = POLYGON_SEQUENCES[name]
+    rejection = first_rejection(FENCE, items)
+    assert (None if rejection is None else (rejection.seq, rejection.result)) == expected
+
+
+def test_item_sequence_rejects_at_the_item_that_breaks_the_polygon() -> None:
+    sequence = ItemSequence(FENCE)
+    first, second, third = _polygon(0, 3)
+    assert sequence.add(first) is None and sequence.add(second) is None
+    assert sequence.end() is not None  # two of three vertices
+    rejection = sequence.add(_circle(2, 5.0))
+    assert rejection is not None and "2 of its 3 vertices" in str(rejection)

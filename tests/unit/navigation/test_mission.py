@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.command_handlers import FlightCommands
 from autopilot.navigation import modes
 from autopilot.navigation.events import ItemReached, MissionCurrentChanged
 from autopilot.navigation.mission_executor import MissionState, item_position_ned
+from autopilot.services.commands import CommandRequest
 
 from .conftest import HOME, IdealVehicle, mission_item
 
@@ -317,6 +319,29 @@ def test_set_mission_current_jumps_in_flight(tracked: IdealVehicle) -> None:
     tracked.run_until(lambda: 4 in tracked.reached(), timeout_s=20.0)
     assert 1 not in tracked.reached() and tracked.pos_ned_m == pytest.approx(CORNERS[3], abs=1e-4)
     assert c.set_mission_current(99).result == "DENIED"
+
+
+def set_mission_current_command(seq: float) -> CommandRequest:
+    """DO_SET_MISSION_CURRENT (224) as a ground station sends it: param1 = seq."""
+    params = (seq, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    return CommandRequest(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, params, None, 255, 190, None)  # type: ignore[arg-type]
+
+
+def test_do_set_mission_current_sets_the_commanders_current_item(vehicle: IdealVehicle) -> None:
+    # GIVEN a mission on a vehicle on the ground
+    c = vehicle.commander
+    c.set_mission(square_mission())
+    handlers = FlightCommands(c)
+    # WHEN a ground station sets item 3, then sends -1 (no change), 42 (no such item) and 1.5
+    ack = handlers.set_mission_current(set_mission_current_command(3))
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    assert handlers.set_mission_current(set_mission_current_command(-1)).result == mavlink.MAV_RESULT_ACCEPTED
+    refused = handlers.set_mission_current(set_mission_current_command(42))
+    assert handlers.set_mission_current(set_mission_current_command(1.5)).result == mavlink.MAV_RESULT_DENIED
+    # THEN item 3 is current, MISSION_CURRENT is due for it, and the refusal says why
+    assert c.mission_current_seq == 3
+    assert MissionCurrentChanged(3, MissionState.NOT_STARTED) in c.pop_events()
+    assert refused.result == mavlink.MAV_RESULT_DENIED and refused.reason == "No mission item 42"
 
 
 def test_mission_start_arms_a_disarmed_vehicle_like_px4(tracked: IdealVehicle) -> None:
