@@ -20,6 +20,8 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from autopilot.services.mission_items import MissionType
+from flightkit.addresses import parse_link
 from flightkit.frames import ned_to_geodetic
 from flightkit.transport import mavlink
 from gcs.client import MissionItem, MissionRefusedError, ParamError, connect
@@ -30,6 +32,9 @@ from launcher.ports import free_udp_ports
 from launcher.stack import Stack
 from tests.conftest import ROOT, run_command
 from tests.e2e.live import first, leftover_processes
+from tests.protocol.services.harness import GroundStation, square_fence, square_mission
+
+FENCE = MissionType.FENCE
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(300)]
 SIDE_M, ALT_M, SPEED_MPS = 10.0, 5.0, 2.0
@@ -187,6 +192,38 @@ def test_client_library_against_the_autopilot(tmp_path: Path) -> None:
                 await vehicle.params.set("CTRL_TYPE", 7)
             with pytest.raises(ParamError, match="the vehicle: unknown parameter NO_SUCH"):  # at once
                 await vehicle.params.get("NO_SUCH")
+
+    asyncio.run(session())
+
+
+def test_the_current_item_is_the_commanders_and_a_fence_sits_beside_the_mission(tmp_path: Path) -> None:
+    """A pymavlink station on the GCS link against the real autopilot: set current both ways, a fence."""
+
+    async def session() -> None:
+        async with Stack(tmp_path / "stack") as stack:
+            gcs = await GroundStation.open(parse_link(stack.gcs_url).port)
+            try:
+                await gcs.wait_connected(30.0)
+                mission = square_mission()
+                assert await gcs.upload(mission) == mavlink.MAV_MISSION_ACCEPTED
+                assert await gcs.upload(square_fence(), mission_type=FENCE) == mavlink.MAV_MISSION_ACCEPTED
+                # WHEN the station sets item 3 by MISSION_SET_CURRENT THEN MISSION_CURRENT says 3
+                gcs.mav.mission_set_current_send(1, 1, 3)
+                current = await gcs.expect("MISSION_CURRENT", 5.0, lambda m: m.seq == 3)
+                assert current is not None and current.total == len(mission)
+                # WHEN it sets item 1 by DO_SET_MISSION_CURRENT THEN the same, and item 42 is refused
+                ack = await gcs.command_long(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 1)
+                assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
+                assert await gcs.expect("MISSION_CURRENT", 5.0, lambda m: m.seq == 1) is not None
+                ack = await gcs.command_long(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 42)
+                assert ack is not None and ack.result == mavlink.MAV_RESULT_DENIED
+                # AND the download marks item 1 current; the fence is there beside the mission
+                downloaded = await gcs.download()
+                assert isinstance(downloaded, list) and [m.current for m in downloaded].index(1) == 1
+                fence = await gcs.download(mission_type=FENCE)
+                assert isinstance(fence, list) and len(fence) == len(square_fence())
+            finally:
+                gcs.close()
 
     asyncio.run(session())
 
