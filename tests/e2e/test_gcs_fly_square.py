@@ -204,17 +204,20 @@ def test_the_current_item_is_the_commanders_and_a_fence_sits_beside_the_mission(
             gcs = await GroundStation.open(parse_link(stack.gcs_url).port)
             try:
                 await gcs.wait_connected(30.0)
+                stream_off = (mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, -1)  # only MISSION_CURRENT on change
+                ack = await gcs.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, *stream_off)
+                assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
                 mission = square_mission()
                 assert await gcs.upload(mission) == mavlink.MAV_MISSION_ACCEPTED
                 assert await gcs.upload(square_fence(), mission_type=FENCE) == mavlink.MAV_MISSION_ACCEPTED
                 # WHEN the station sets item 3 by MISSION_SET_CURRENT THEN MISSION_CURRENT says 3
                 gcs.mav.mission_set_current_send(1, 1, 3)
-                current = await gcs.expect("MISSION_CURRENT", 5.0, lambda m: m.seq == 3)
+                current = await gcs.expect("MISSION_CURRENT", 2.0, lambda m: m.seq == 3)
                 assert current is not None and current.total == len(mission)
                 # WHEN it sets item 1 by DO_SET_MISSION_CURRENT THEN the same, and item 42 is refused
                 ack = await gcs.command_long(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 1)
                 assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
-                assert await gcs.expect("MISSION_CURRENT", 5.0, lambda m: m.seq == 1) is not None
+                assert await gcs.expect("MISSION_CURRENT", 2.0, lambda m: m.seq == 1) is not None
                 ack = await gcs.command_long(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 42)
                 assert ack is not None and ack.result == mavlink.MAV_RESULT_DENIED
                 # AND the download marks item 1 current; the fence is there beside the mission
