@@ -1,6 +1,6 @@
 """``autopilot``: EKF + MPC/PID at a fixed rate on simulated time, speaking MAVLink to ground stations.
 
-    autopilot --sim 127.0.0.1:4560 --controller mpc --gcs udpout:127.0.0.1:14550
+    autopilot --sim 127.0.0.1:4560 --controller NAME --gcs udpout:127.0.0.1:14550
               --api udpout:127.0.0.1:14540 --sysid 1 --state-dir DIR
 """
 
@@ -12,6 +12,7 @@ from pathlib import Path
 
 from flightkit.addresses import AddressError, LinkAddress, parse_host_port, parse_link
 from flightkit.cli import OneLineArgumentParser, fail, setup_logging
+from flightkit.controllers import DEFAULT_CONTROLLER, controller_names
 
 
 def _sim_address(text: str) -> LinkAddress:
@@ -40,8 +41,8 @@ def build_parser() -> OneLineArgumentParser:
     p = OneLineArgumentParser(prog="autopilot", description=__doc__.splitlines()[0])
     p.add_argument("--sim", type=_sim_address, default=_sim_address("127.0.0.1:4560"),
                    help="the plant's HIL address HOST:PORT (default 127.0.0.1:4560)")
-    p.add_argument("--controller", choices=["mpc", "pid"], default="mpc",
-                   help="position controller at start (sets CTRL_TYPE; default mpc)")
+    p.add_argument("--controller", choices=controller_names(), default=DEFAULT_CONTROLLER,
+                   help=f"flight controller at start (sets CTRL_TYPE; default {DEFAULT_CONTROLLER})")
     p.add_argument("--gcs", type=_out_link, action="append", default=None,
                    help="ground-station link (repeatable; default udpout:127.0.0.1:14550)")
     p.add_argument("--api", type=_out_link, action="append", default=None,

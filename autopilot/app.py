@@ -13,12 +13,13 @@ import logging
 import signal
 
 from autopilot.command_handlers import FlightCommands
+from autopilot.control.inner_loop import Motors
+from autopilot.control.registry import CONTROL_CONFIGS
 from autopilot.estimation.config import EkfConfig
-from autopilot.flight import CONTROL_CONFIGS, FlightCore, Motors
+from autopilot.flight import FlightCore
 from autopilot.hil import GeodeticOrigin, HilLink
 from autopilot.navigation import modes
 from autopilot.navigation.config import CONFIG_CLASSES as NAVIGATION_CONFIGS
-from autopilot.navigation.config import ControllerType
 from autopilot.navigation.events import (
     ArmedChanged,
     Event,
@@ -41,6 +42,7 @@ from autopilot.telemetry import Telemetry
 from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
 from flightkit.airframe import load_airframe
 from flightkit.cli import READY_MARKER
+from flightkit.controllers import controller_info
 from flightkit.transport import mavlink
 
 log = logging.getLogger("autopilot")
@@ -60,8 +62,7 @@ class Autopilot:
         self.text = StatusText(links)
         specs = [spec for cls in CONFIG_CLASSES for spec in specs_of(cls)]
         self.params = ParamStore(specs, opts.state_dir)
-        controller = ControllerType.MPC if opts.controller == "mpc" else ControllerType.PID
-        self.params.set("CTRL_TYPE", controller.value)
+        self.params.set("CTRL_TYPE", controller_info(opts.controller).ctrl_type)
         self.param_server = ParamServer(links, self.params, self.text)
         self.core = FlightCore(self.params.values(), load_airframe())
         self.commander = self.core.commander
@@ -69,8 +70,8 @@ class Autopilot:
         self.mission_server = MissionServer(links, self.missions, self.text)
         self.commands = CommandServer(links, self.text)
         self.offboard = OffboardServer(
-            links, self.text, self.commander,
-            estimate=lambda: self.core.state, loss_timeout_s=lambda: self.params.get("COM_OF_LOSS_T"),
+            links, self.text, self.commander, estimate=lambda: self.core.record.estimate.state,
+            loss_timeout_s=lambda: self.params.get("COM_OF_LOSS_T"),
         )
         self.streams = StreamScheduler(links)
         self.telemetry = Telemetry(self.core, links)
@@ -94,8 +95,6 @@ class Autopilot:
         self.missions.add_current_listener(self._on_store_current)
         self.commander.set_mission(list(self.missions.items))
         self.core.on_events = self._on_events
-        self.core.gcs_link_ok = self.gcs_link_ok
-        self.core.offboard_signal_ok = self.offboard.signal_ok
 
     def _on_store_current(self, seq: int) -> None:
         """A ground station set the current item (not the commander reporting its progress)."""
@@ -143,8 +142,10 @@ class Autopilot:
     def on_imu_frame(
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
     ) -> tuple[Motors, bool]:
-        """The flight core's frame."""
-        return self.core.on_imu_frame(imu, baro, mag)
+        """The flight core's frame, with the link state as it is now."""
+        core = self.core
+        core.set_link_state(gcs_link_ok=self.gcs_link_ok(), offboard_signal_ok=self.offboard.signal_ok())
+        return core.on_imu_frame(imu, baro, mag)
 
     def on_frame_answered(self, time_us: int) -> None:
         """The telemetry streams due now."""
@@ -189,7 +190,7 @@ async def run(opts: argparse.Namespace) -> None:
         loop.add_signal_handler(sig, stop.set)
     log.info(
         "%s sim %s:%d, links %s, controller %s, %d parameters", READY_MARKER, opts.sim.host, opts.sim.port,
-        " ".join(str(a) for a in [*opts.gcs, *opts.api]), app.core.controller_name, len(app.params),
+        " ".join(str(a) for a in [*opts.gcs, *opts.api]), app.core.record.controller, len(app.params),
     )
     try:
         await stop.wait()

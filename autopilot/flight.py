@@ -1,12 +1,19 @@
 """The flight core: estimator, commander and control loops run frame by frame on simulated time.
 
 No sockets: :class:`autopilot.hil.HilLink` hands it every IMU frame and sends its motor commands
-back; the app reads its attributes for telemetry. Per 250 Hz IMU frame:
+back. Per 250 Hz IMU frame:
 
 1. EKF prediction, then the GPS / baro / magnetometer updates that arrived with the frame;
-2. at 50 Hz: commander (modes, mission, land detector, failsafes), reference horizon, and the
-   position controller chosen by ``CTRL_TYPE`` (PID or MPC; both give an attitude + thrust setpoint);
-3. attitude P → rate PID → control allocation (the inverse of eq 10) → four motor commands.
+2. at 50 Hz: commander (modes, mission, land detector, failsafes), the reference horizon the flying
+   controller reads, and its position controller (an attitude + thrust setpoint);
+3. the inner loop: the controller's vehicle level (the PID cascade attitude P → rate PID, or one that
+   replaces it) → control allocation (the inverse of eq 10) → four motor commands;
+4. the frame's :class:`autopilot.records.FlightRecord` is published as :attr:`FlightCore.record`.
+
+The controller is the registered one (:mod:`flightkit.controllers`, built by
+:mod:`autopilot.control.registry`) that ``CTRL_TYPE`` selects. Inputs are set, not pulled: the app
+sets the link state (:meth:`FlightCore.set_link_state`) before each frame and hands over parameter
+changes (:meth:`FlightCore.apply_parameters`).
 
 Disarmed: motors 0. Armed on the ground (before a launch, after a touchdown): motors at idle and
 the controllers held in reset, so nothing winds up before liftoff.
@@ -18,20 +25,17 @@ import dataclasses
 import logging
 from collections.abc import Callable, Mapping
 
-from autopilot.control.allocation import AllocationConfig, ControlAllocator
-from autopilot.control.attitude import AttitudeConfig, AttitudeController
-from autopilot.control.interface import PositionController
-from autopilot.control.mpc_position import MpcConfig, MpcPositionController
-from autopilot.control.pid_position import PidPositionConfig, PidPositionController
-from autopilot.control.rate import RateConfig, RateController
-from autopilot.control.thrust_vector import ThrustVectorConfig
+from autopilot.control.inner_loop import Motors
+from autopilot.control.pid_position import POSITION_RATE_HZ
+from autopilot.control.registry import CONTROL_CONFIGS, FlightController, build_controllers, build_inner_loop
 from autopilot.estimation.config import EkfConfig
 from autopilot.estimation.ekf import NavigationEkf
 from autopilot.navigation.arming import VehicleHealth
 from autopilot.navigation.commander import Commander
-from autopilot.navigation.config import ControllerType, LandDetectorConfig, NavigationConfig
+from autopilot.navigation.config import LandDetectorConfig, NavigationConfig
 from autopilot.navigation.events import Event
 from autopilot.paramspec import config_from_values, specs_of
+from autopilot.records import EstimateRecord, FlightRecord
 from autopilot.topics import (
     AttitudeThrustSetpoint,
     BaroSample,
@@ -41,6 +45,7 @@ from autopilot.topics import (
     MagSample,
     RateThrustSetpoint,
     ReferenceHorizon,
+    TorqueThrustSetpoint,
 )
 from flightkit.airframe import Airframe
 from flightkit.frames import euler_from_quat, quat_from_euler
@@ -48,16 +53,10 @@ from flightkit.simclock import RateSchedule
 
 log = logging.getLogger("autopilot.flight")
 
-POSITION_RATE_HZ = 50.0
 SENSOR_TIMEOUT_US = 1_000_000  # a sensor silent this long (sim time) counts as missing
-CONTROL_CONFIGS = (
-    PidPositionConfig, MpcConfig, ThrustVectorConfig, AttitudeConfig, RateConfig, AllocationConfig
-)
-"""Config classes the control loops are built from (rebuilt when one of their parameters changes)."""
 _CONTROL_PARAMS = {spec.name for cls in CONTROL_CONFIGS for spec in specs_of(cls)}
 _NAVIGATION_PARAMS = {spec.name for cls in (NavigationConfig, LandDetectorConfig) for spec in specs_of(cls)}
 
-Motors = tuple[float, float, float, float]
 _MOTORS_OFF: Motors = (0.0, 0.0, 0.0, 0.0)
 
 
@@ -65,92 +64,88 @@ class FlightCore:
     """Estimation, navigation and control of one vehicle (the app's ``hil.FrameHandler`` runs its frames)."""
 
     def __init__(self, values: Mapping[str, float], airframe: Airframe) -> None:
-        self.airframe = airframe
-        self.ekf = NavigationEkf(config_from_values(EkfConfig, values))
+        self._airframe = airframe
+        self._ekf = NavigationEkf(config_from_values(EkfConfig, values))
         self.commander = Commander(
             config_from_values(NavigationConfig, values), config_from_values(LandDetectorConfig, values)
         )
-        self.gcs_link_ok: Callable[[], bool] = lambda: True
-        """Whether a ground station still counts as connected (the app's link health; read at 50 Hz)."""
-        self.offboard_signal_ok: Callable[[], bool] = lambda: False
-        """Whether offboard setpoints still arrive (the app's offboard service; read at 50 Hz)."""
         self.on_events: Callable[[list[Event]], None] = lambda events: None
-        self.state = EstimatedState(time_us=0)
-        self.reference: ReferenceHorizon | None = None
-        self.attitude_sp: AttitudeThrustSetpoint | None = None
-        self.rate_sp: RateThrustSetpoint | None = None
-        self.motors: Motors = _MOTORS_OFF
-        self.last_gps: GpsSample | None = None
+        self._gcs_link_ok = True
+        self._offboard_signal_ok = False
+        self._state = EstimatedState(time_us=0)
+        self._reference: ReferenceHorizon | None = None
+        self._attitude_sp: AttitudeThrustSetpoint | None = None
+        self._thrust_frac = 0.0
+        self._torque_sp: TorqueThrustSetpoint | None = None
+        self._motors: Motors = _MOTORS_OFF
+        self._last_gps: GpsSample | None = None
         self._pending_gps: GpsSample | None = None
         self._last_baro_us = self._last_mag_us = -SENSOR_TIMEOUT_US
         self._position_schedule = RateSchedule(POSITION_RATE_HZ)
         self._flying = False
         self._build_controllers(values)
+        self.record: FlightRecord = self._publish(0, self._state, self._health(self._state))
+        """The newest frame's outputs (before the first frame: the initial state)."""
 
-    # -- configuration ------------------------------------------------------------------------------
+    # -- inputs -------------------------------------------------------------------------------------
 
-    def _build_controllers(self, values: Mapping[str, float]) -> None:
-        pid_cfg, mpc_cfg, thrust_cfg, att_cfg, rate_cfg, alloc_cfg = (
-            config_from_values(cls, values) for cls in CONTROL_CONFIGS
-        )
-        self.pid = PidPositionController(pid_cfg, thrust_cfg, self.airframe)
-        self.mpc = MpcPositionController(mpc_cfg, pid_cfg, thrust_cfg, self.airframe)
-        self.attitude = AttitudeController(att_cfg)
-        self.rate = RateController(rate_cfg, self.airframe)
-        self.allocator = ControlAllocator(alloc_cfg, self.airframe)
-        self._idle_motors: Motors = (alloc_cfg.cmd_min,) * 4  # type: ignore[assignment]
-        self.controller.reset(self.state, self.attitude_sp if self._flying else None)
+    def set_link_state(self, *, gcs_link_ok: bool, offboard_signal_ok: bool) -> None:
+        """Whether a ground station still counts as connected and offboard setpoints still arrive (the
+        app's link health and offboard service, wall clock); read by the next frames' health."""
+        self._gcs_link_ok = gcs_link_ok
+        self._offboard_signal_ok = offboard_signal_ok
 
     def apply_parameters(self, values: Mapping[str, float], changed: str) -> None:
         """Take a parameter change into use (EKF settings apply at the next start)."""
         if changed in _CONTROL_PARAMS:
-            previous = self.mpc
+            previous = self._controllers
             self._build_controllers(values)
-            self.mpc.solve_failures += previous.solve_failures  # the counts are totals since start
-            self.mpc.fallbacks += previous.fallbacks
+            for name, controller in self._controllers.items():  # the counts are totals since start
+                controller.carry_counts(previous[name])
         elif changed in _NAVIGATION_PARAMS:
-            previous = self.controller
+            previous_active = self._active
             self.commander.update_config(
                 config_from_values(NavigationConfig, values), config_from_values(LandDetectorConfig, values)
             )
-            if self.controller is not previous:  # CTRL_TYPE: bumpless take-over from the last command
-                self.controller.reset(self.state, self.attitude_sp if self._flying else None)
-                log.info("position controller: %s", self.controller_name)
-
-    @property
-    def controller(self) -> PositionController:
-        """The position controller ``CTRL_TYPE`` selects."""
-        return self.mpc if self.commander.config.controller_type == ControllerType.MPC else self.pid
-
-    @property
-    def controller_name(self) -> str:
-        """``mpc`` or ``pid``."""
-        return "mpc" if self.controller is self.mpc else "pid"
-
-    # -- health -------------------------------------------------------------------------------------
-
-    def health(self) -> VehicleHealth:
-        """What the pre-arm checks and failsafes read now."""
-        t = self.state.time_us
-        gps = self.last_gps
-        gps_ok = gps is not None and gps.fix_type >= 3 and t - gps.time_us < SENSOR_TIMEOUT_US
-        sensors_ok = t - self._last_baro_us < SENSOR_TIMEOUT_US and t - self._last_mag_us < SENSOR_TIMEOUT_US
-        return VehicleHealth(  # valid = EKF healthy
-            self.state.valid, gps_ok, sensors_ok, self.gcs_link_ok(), self.offboard_signal_ok()
-        )
-
-    # -- the frame ----------------------------------------------------------------------------------
+            active = self._active
+            if active is not previous_active:  # CTRL_TYPE: bumpless take-over from the last command
+                self._take_over(active, position=True, vehicle=active.vehicle is not previous_active.vehicle)
+                log.info("controller: %s", active.name)
 
     def on_gps(self, gps: GpsSample) -> None:
         """Keep a GPS fix for the next IMU frame."""
         self._pending_gps = gps
-        self.last_gps = gps
+        self._last_gps = gps
+
+    # -- configuration ------------------------------------------------------------------------------
+
+    def _build_controllers(self, values: Mapping[str, float]) -> None:
+        self._inner = build_inner_loop(values, self._airframe)
+        self._idle_motors: Motors = (self._inner.allocator.config.cmd_min,) * 4  # type: ignore[assignment]
+        self._controllers = build_controllers(values, self._airframe, self._inner.cascade)
+        self._by_type = tuple(self._controllers.values())  # CTRL_TYPE order: index = value
+        self._take_over(self._active, position=True, vehicle=True)
+
+    @property
+    def _active(self) -> FlightController:
+        """The registered controller ``CTRL_TYPE`` selects."""
+        return self._by_type[self.commander.config.controller_type]
+
+    def _take_over(self, controller: FlightController, position: bool, vehicle: bool) -> None:
+        """Reset ``controller``'s levels to continue from the commands flown (from scratch if not flying)."""
+        flying = self._flying
+        if position:
+            controller.position.reset(self._state, self._attitude_sp if flying else None)
+        if vehicle:
+            controller.vehicle.reset(self._state, self._torque_sp if flying else None)
+
+    # -- the frame ----------------------------------------------------------------------------------
 
     def on_imu_frame(
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
     ) -> tuple[Motors, bool]:
         """One 250 Hz frame; the motor commands and whether armed."""
-        ekf = self.ekf
+        ekf = self._ekf
         ekf.predict(imu)
         gps, self._pending_gps = self._pending_gps, None
         if baro is not None:
@@ -159,48 +154,74 @@ class FlightCore:
             self._last_mag_us = mag.time_us
         if gps is not None or baro is not None or mag is not None:
             ekf.fuse(gps, baro, mag)
-        self.state = state = ekf.state()
+        self._state = state = ekf.state()
+        health = self._health(state)
         t_us = imu.time_us
         if self._position_schedule.due(t_us):
-            self._position_step(t_us, state)
+            self._position_step(t_us, state, health)
         commander = self.commander
         if not commander.armed:
-            self.motors = _MOTORS_OFF
-        elif not self._flying or self.attitude_sp is None:
-            self.motors = self._idle_motors
+            self._motors = _MOTORS_OFF
+        elif not self._flying or self._attitude_sp is None:
+            self._motors = self._idle_motors
         else:
-            self.rate_sp = self.attitude.update(state, self.attitude_sp)
-            torque_sp = self.rate.update(state, self.rate_sp, integrate=not commander.ground_contact)
-            allocation = self.allocator.allocate(torque_sp)
-            self.rate.set_saturation(allocation.saturation_positive, allocation.saturation_negative)
-            c = allocation.commands
-            self.motors = (float(c[0]), float(c[1]), float(c[2]), float(c[3]))
-        return self.motors, commander.armed
+            out = self._inner.update(state, self._attitude_sp, commander.ground_contact, self._active.vehicle)
+            self._torque_sp = out.torque_sp
+            self._motors = out.motors
+        self.record = self._publish(t_us, state, health)
+        return self._motors, commander.armed
 
-    def _position_step(self, t_us: int, state: EstimatedState) -> None:
-        commander = self.commander
-        thrust_fraction = (
-            self.attitude_sp.thrust_n / self.airframe.max_thrust_n
-            if self._flying and self.attitude_sp is not None else 0.0
+    def _health(self, state: EstimatedState) -> VehicleHealth:
+        """What the pre-arm checks and failsafes read now."""
+        t = state.time_us
+        gps = self._last_gps
+        gps_ok = gps is not None and gps.fix_type >= 3 and t - gps.time_us < SENSOR_TIMEOUT_US
+        sensors_ok = t - self._last_baro_us < SENSOR_TIMEOUT_US and t - self._last_mag_us < SENSOR_TIMEOUT_US
+        return VehicleHealth(  # valid = EKF healthy
+            state.valid, gps_ok, sensors_ok, self._gcs_link_ok, self._offboard_signal_ok
         )
-        commander.update(t_us, state, self.health(), thrust_fraction)
+
+    def _position_step(self, t_us: int, state: EstimatedState, health: VehicleHealth) -> None:
+        commander = self.commander
+        commander.update(t_us, state, health, self._thrust_frac if self._flying else 0.0)
         events = commander.pop_events()
         if events:
             self.on_events(events)
         flying = commander.motors_engaged
+        controller = self._active
         if flying and not self._flying:
-            self.controller.reset(state, None)
-            self.rate.reset()
+            controller.position.reset(state, None)
+            self._inner.reset(state, controller.vehicle)
         self._flying = flying
-        mpc = self.mpc
-        self.reference = ref = commander.reference(t_us, mpc.dt_s, mpc.n)
+        shape = controller.reference
+        self._reference = ref = commander.reference(t_us, shape.dt_s, shape.n)
         if flying:
-            setpoint = self.controller.update(state, ref)
+            setpoint = controller.position.update(state, ref)
             if commander.ground_contact:  # as PX4: on the ground, no horizontal thrust
                 yaw_rad = euler_from_quat(setpoint.quat_wxyz)[2]
                 setpoint = dataclasses.replace(setpoint, quat_wxyz=quat_from_euler(0.0, 0.0, yaw_rad))
-            self.attitude_sp = setpoint
+            self._attitude_sp = setpoint
+            self._thrust_frac = setpoint.thrust_n / self._airframe.max_thrust_n
         else:
-            self.attitude_sp = None
-            self.rate_sp = None
+            self._attitude_sp = None
+            self._thrust_frac = 0.0
+            self._torque_sp = None
 
+    def _publish(self, t_us: int, state: EstimatedState, health: VehicleHealth) -> FlightRecord:
+        torque = self._torque_sp
+        rates = None if torque is None else torque.rates_frd_rps
+        return FlightRecord(
+            time_us=t_us,
+            armed=self.commander.armed,
+            estimate=EstimateRecord.of(state, self._ekf.health),
+            health=health,
+            gps=self._last_gps,
+            reference=self._reference,
+            attitude_sp=self._attitude_sp,
+            thrust_frac=self._thrust_frac,
+            rate_sp=None if rates is None else RateThrustSetpoint(torque.time_us, rates, torque.thrust_n),
+            torque_sp=torque,
+            motors=self._motors,
+            controller=self._active.name,
+            diagnostics=tuple(c.diagnostics() for c in self._by_type),
+        )

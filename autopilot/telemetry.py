@@ -1,12 +1,14 @@
-"""Telemetry: the messages ground stations read, built from the flight core on request of the
-stream scheduler (rates in simulated time, shared/CONTRACT.md "Telemetry").
+"""Telemetry: the messages ground stations read, built from the flight core's newest
+:class:`autopilot.records.FlightRecord` (and the commander's state) on request of the stream
+scheduler (rates in simulated time, shared/CONTRACT.md "Telemetry").
 
 ``time_boot_ms`` is simulated time since the plant started (the same zero as HIL ``time_usec``), so
 every stream and the relayed truth share one clock.
 
-NAMED_VALUE_INT carries the MPC's health counters the way PX4 exposes custom debug values:
-``MPC_FAIL`` (QPs not solved to tolerance) and ``MPC_FALLBK`` (50 Hz steps the PID flew instead), both
-totals since the autopilot started, also across the rebuilds of the controller a parameter change causes.
+NAMED_VALUE_INT carries the solvers' health counters the way PX4 exposes custom debug values:
+``MPC_FAIL`` (QPs not solved to tolerance) and ``MPC_FALLBK`` (steps a fallback flew instead of the
+solver), both totals over every registered controller since the autopilot started, also across the
+rebuilds of the controllers a parameter change causes.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import math
 
 from autopilot.flight import FlightCore
+from autopilot.records import FlightRecord
 from autopilot.services.links import LinkSet
 from autopilot.services.streams import MessageBuilder, StreamScheduler
 from flightkit.frames import euler_from_quat, ned_to_geodetic
@@ -68,16 +71,19 @@ class Telemetry:
             streams.add(msg_id, builder, rate_hz)
 
     @property
+    def _record(self) -> FlightRecord:
+        return self.core.record
+
+    @property
     def _time_boot_ms(self) -> int:
-        return max(self.core.state.time_us, 0) // 1000
+        return max(self._record.estimate.state.time_us, 0) // 1000
 
     def sys_status(self) -> M.MAVLink_sys_status_message:
         """Sensors present / enabled / healthy, the pre-arm bit, and link errors."""
-        core = self.core
-        health = core.health()
-        ekf = core.ekf.health
+        record = self._record
+        health = record.health
         healthy = 0
-        if not ekf.imu_timed_out:
+        if record.estimate.imu_ok:
             healthy |= M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
         if health.sensors_present:
             healthy |= M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
@@ -86,7 +92,7 @@ class Telemetry:
         if health.ekf_healthy:
             healthy |= _CONTROL
         present = _SENSORS | _CONTROL | M.MAV_SYS_STATUS_PREARM_CHECK
-        if core.commander.prearm_ok:
+        if self.core.commander.prearm_ok:
             healthy |= M.MAV_SYS_STATUS_PREARM_CHECK
         stats = self.links.stats
         return M.MAVLink_sys_status_message(
@@ -96,14 +102,14 @@ class Telemetry:
 
     def attitude(self) -> M.MAVLink_attitude_message:
         """Estimated Euler angles (rad) and body rates (rad/s)."""
-        s = self.core.state
+        s = self._record.estimate.state
         roll, pitch, yaw = euler_from_quat(s.quat_wxyz)
         w = s.rates_frd_rps
         return M.MAVLink_attitude_message(self._time_boot_ms, roll, pitch, yaw, w[0], w[1], w[2])
 
     def local_position_ned(self) -> M.MAVLink_local_position_ned_message:
         """Estimated NED position (m) and velocity (m/s) around home."""
-        s = self.core.state
+        s = self._record.estimate.state
         p, v = s.pos_ned_m, s.vel_ned_mps
         return M.MAVLink_local_position_ned_message(self._time_boot_ms, p[0], p[1], p[2], v[0], v[1], v[2])
 
@@ -112,7 +118,7 @@ class Telemetry:
         home = self.core.commander.home
         if home is None:
             return None
-        s = self.core.state
+        s = self._record.estimate.state
         lat, lon, alt = ned_to_geodetic(s.pos_ned_m, *home)
         v = s.vel_ned_mps
         yaw_deg = math.degrees(euler_from_quat(s.quat_wxyz)[2]) % 360.0
@@ -124,7 +130,7 @@ class Telemetry:
 
     def gps_raw_int(self) -> M.MAVLink_gps_raw_int_message | None:
         """The last GPS fix as the receiver gave it."""
-        gps, home = self.core.last_gps, self.core.commander.home
+        gps, home = self._record.gps, self.core.commander.home
         if gps is None or home is None:
             return None
         lat, lon, alt = ned_to_geodetic(gps.pos_ned_m, *home)
@@ -138,13 +144,13 @@ class Telemetry:
 
     def vfr_hud(self) -> M.MAVLink_vfr_hud_message:
         """Speeds (m/s), heading (deg), throttle (%), altitude AMSL (m), climb (m/s)."""
-        core = self.core
-        s = core.state
+        record = self._record
+        s = record.estimate.state
         v = s.vel_ned_mps
         ground_speed = math.hypot(v[0], v[1])
         heading = round(math.degrees(euler_from_quat(s.quat_wxyz)[2]) % 360.0)
-        throttle = round(100 * sum(core.motors) / 4)
-        home = core.commander.home
+        throttle = round(100 * sum(record.motors) / 4)
+        home = self.core.commander.home
         alt_amsl = (home[2] if home else 0.0) - float(s.pos_ned_m[2])
         return M.MAVLink_vfr_hud_message(ground_speed, ground_speed, heading, throttle, alt_amsl, -v[2])
 
@@ -168,29 +174,30 @@ class Telemetry:
         if home is None:
             return None
         return M.MAVLink_home_position_message(
-            *home, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.core.state.time_us
+            *home, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self._record.estimate.state.time_us
         )
 
     def gps_global_origin(self) -> M.MAVLink_gps_global_origin_message | None:
         """The EKF's origin (= home), on request only; None before the first GPS fix."""
         home = self._home_int()
-        return None if home is None else M.MAVLink_gps_global_origin_message(*home, self.core.state.time_us)
+        time_us = self._record.estimate.state.time_us
+        return None if home is None else M.MAVLink_gps_global_origin_message(*home, time_us)
 
     def attitude_target(self) -> M.MAVLink_attitude_target_message | None:
         """The controller output: desired attitude, body rates (rad/s), thrust (0…1 of max)."""
-        core = self.core
-        att, rate = core.attitude_sp, core.rate_sp
+        record = self._record
+        att, rate = record.attitude_sp, record.rate_sp
         if att is None or rate is None:
             return None
         w = rate.rates_frd_rps
         return M.MAVLink_attitude_target_message(
             self._time_boot_ms, _ATTITUDE_TARGET_MASK, [float(x) for x in att.quat_wxyz], w[0], w[1], w[2],
-            att.thrust_n / core.airframe.max_thrust_n,
+            record.thrust_frac,
         )
 
     def position_target_local_ned(self) -> M.MAVLink_position_target_local_ned_message | None:
         """The reference now: NED position, velocity, acceleration, yaw."""
-        ref = self.core.reference
+        ref = self._record.reference
         if ref is None:
             return None
         p, v, a = ref.pos_ned_m[0], ref.vel_ned_mps[0], ref.acc_ned_mps2[0]
@@ -201,16 +208,19 @@ class Telemetry:
 
     def servo_output_raw(self) -> M.MAVLink_servo_output_raw_message:
         """Motor commands as PWM µs (1000 = 0, 2000 = full rotor speed)."""
-        pwm = [round(_PWM_MIN_US + c * (_PWM_MAX_US - _PWM_MIN_US)) for c in self.core.motors]
-        return M.MAVLink_servo_output_raw_message(self.core.state.time_us, 0, *pwm, 0, 0, 0, 0)
+        record = self._record
+        pwm = [round(_PWM_MIN_US + c * (_PWM_MAX_US - _PWM_MIN_US)) for c in record.motors]
+        return M.MAVLink_servo_output_raw_message(record.estimate.state.time_us, 0, *pwm, 0, 0, 0, 0)
 
     def relayed_truth(self) -> M.MAVLink_hil_state_quaternion_message | None:
         """The plant's newest ground truth, passed on unchanged (never used by the estimator)."""
         return self.truth
 
     def mpc_counters(self) -> list[M.MAVLink_named_value_int_message]:
-        """NAMED_VALUE_INT ``MPC_FAIL`` and ``MPC_FALLBK``: the MPC's totals since start (a rebuilt MPC
-        carries them on)."""
-        mpc = self.core.mpc
-        totals = ((MPC_SOLVE_FAILURES_NAME, mpc.solve_failures), (MPC_FALLBACKS_NAME, mpc.fallbacks))
+        """NAMED_VALUE_INT ``MPC_FAIL`` and ``MPC_FALLBK``: solves failed and fallback steps, totals over
+        every controller since start (a rebuilt controller carries its counts on)."""
+        diagnostics = self._record.diagnostics
+        failures = sum(d.solver.failures for d in diagnostics if d.solver is not None)
+        fallbacks = sum(d.fallbacks for d in diagnostics)
+        totals = ((MPC_SOLVE_FAILURES_NAME, failures), (MPC_FALLBACKS_NAME, fallbacks))
         return [M.MAVLink_named_value_int_message(self._time_boot_ms, name.encode(), n) for name, n in totals]

@@ -103,11 +103,14 @@ class RateThrustSetpoint:
 
 @dataclass
 class TorqueThrustSetpoint:
-    """What the rate controller asks of the mixer."""
+    """What a vehicle-level controller asks of the allocator: eq 10's u1 (thrust) and u2..u4 (torques)."""
 
     time_us: int
-    torque_frd_nm: np.ndarray
-    thrust_n: float
+    torque_frd_nm: np.ndarray  # roll, pitch, yaw torque, body FRD (N m)
+    thrust_n: float  # collective thrust along body -z (N)
+    rates_frd_rps: np.ndarray | None = None
+    """The body rates (FRD, rad/s) the command is for: the rate loop's setpoint, or the rates an MPC
+    plans for the next step; None if the controller does not say."""
 
 
 @dataclass(frozen=True)

@@ -17,13 +17,14 @@ from pathlib import Path
 
 from flightkit.addresses import AddressError, parse_link
 from flightkit.cli import OneLineArgumentParser, fail, setup_logging
+from flightkit.controllers import controller_names
 from flightkit.transport import mavlink
 from gcs import actions
 from gcs.client import DEFAULT_URL, GcsError, Vehicle
 from gcs.client.modes import FlightMode
 from gcs.client.params import PARAM_ID_BYTES
 from gcs.client.statustext import joined_texts, severity_name
-from gcs.fly_square import CTRL_TYPES, DEFAULT_START_AT_S, EXIT_INTERRUPTED, SquareOptions, fly_and_log
+from gcs.fly_square import DEFAULT_START_AT_S, EXIT_INTERRUPTED, SquareOptions, fly_and_log
 from gcs.progress import Progress
 from gcs.report import ReportError, write_report
 from gcs.wpl import WplError, read_wpl
@@ -108,7 +109,7 @@ def build_parser() -> OneLineArgumentParser:
     fly.add_argument("--side", type=positive, default=10.0, help="side of the square, m (10)")
     fly.add_argument("--alt", type=positive, default=5.0, help="altitude above home, m (5)")
     fly.add_argument("--speed", type=positive, default=2.0, help="ground speed on the legs, m/s (2)")
-    fly.add_argument("--controller", choices=sorted(CTRL_TYPES), help="set CTRL_TYPE first (default: keep)")
+    fly.add_argument("--controller", choices=controller_names(), help="set CTRL_TYPE first (default: keep)")
     fly.add_argument("--out", type=Path, help="output folder (runs/<time>)")
     fly.add_argument("--timeout", type=positive, default=300.0, help="wall-clock limit of the flight, s")
     fly.add_argument("--seed", type=int, help="the plant's seed, recorded in summary.json")
@@ -147,7 +148,7 @@ def build_parser() -> OneLineArgumentParser:
     mode = command("mode", "switch flight mode (PX4's names: POSCTL, AUTO.LOITER, AUTO.MISSION, ...)")
     mode.add_argument("name", type=flight_mode, metavar="MODE")
 
-    report = command("report", "compare finished runs (MPC vs PID vs the paper's claims)", connects=False)
+    report = command("report", "compare runs of any controllers and the paper's claims", connects=False)
     report.add_argument("runs", type=Path, nargs="+", metavar="RUN_DIR")
     report.add_argument("--out", type=Path, required=True, help="folder for report.md and the plots")
     return parser

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from flightkit.addresses import AddressError
+from flightkit.controllers import UnknownControllerError, controller_info, controller_of_type, label_of
 from flightkit.transport import mavlink
 from gcs.client import CommandDeniedError, FlightFailedError, GcsError, GcsTimeoutError, ParamError, Vehicle
 from gcs.client.connection import Listener
@@ -31,7 +32,6 @@ from gcs.square import PHASES, mission_difference, square_mission
 from gcs.summary import versions, write_summary
 from gcs.tlog import TlogWriter
 
-CTRL_TYPES = {"pid": 0, "mpc": 1}
 HOME_REQUEST_AFTER_S = 3.0
 LANDED_WAIT_S = 3.0
 LAUNCH_GRID_S = 1.0
@@ -95,11 +95,13 @@ async def _wait_prearm(vehicle: Vehicle) -> None:
 async def _choose_controller(vehicle: Vehicle, controller: str | None) -> str:
     """Set CTRL_TYPE if asked; returns the controller that will fly (read back from the vehicle)."""
     if controller is not None:
-        param = await vehicle.params.set("CTRL_TYPE", CTRL_TYPES[controller])
+        param = await vehicle.params.set("CTRL_TYPE", controller_info(controller).ctrl_type)
     else:
         param = await vehicle.params.get("CTRL_TYPE")
-    names = {v: k for k, v in CTRL_TYPES.items()}
-    return names.get(int(param.value), f"CTRL_TYPE={param.value:g}")
+    try:
+        return controller_of_type(param.value).name
+    except UnknownControllerError:
+        return f"CTRL_TYPE={param.value:g}"
 
 
 async def _set_launch_grid(vehicle: Vehicle, start_at_s: float, progress: Progress) -> float | None:
@@ -297,8 +299,8 @@ def write_results(
     metrics = flight_metrics(log, opts.side_m, opts.alt_m)
     sim_s = float(log.time_s[-1] - log.time_s[0]) if len(log) > 1 else None
     if outcome.status != EXIT_INTERRUPTED and len(log) > 1:
-        label = (record["controller"] or "flight").upper()
-        write_figures([Run(label, log, opts.side_m, opts.alt_m)], opts.out_dir)
+        controller = record["controller"]
+        write_figures([Run(label_of(controller), log, opts.side_m, opts.alt_m, controller)], opts.out_dir)
     summary = {
         "result": outcome.result,
         "message": outcome.message,

@@ -1,4 +1,4 @@
-"""The paper's Figures 2–7 from flight logs, one PNG each; several runs (MPC, PID) are overlaid.
+"""The paper's Figures 2–7 from flight logs, one PNG each; several runs (MPC, PID, ...) are overlaid.
 
 Figures are drawn on :class:`matplotlib.figure.Figure` with the Agg canvas: no display, no pyplot
 state. Time is seconds of simulated time since arming, angles and rates in degrees. matplotlib is
@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from flightkit.controllers import CONTROLLERS
 from gcs.csvlog import FlightLog
 from gcs.metrics import square_corners_ne
 
@@ -22,8 +23,8 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-COLORS = {"mpc": "tab:blue", "pid": "tab:orange"}
-OTHER_COLORS = ("tab:green", "tab:red", "tab:purple", "tab:brown")
+OTHER_COLORS = ("tab:gray", "tab:olive", "tab:cyan", "tab:pink")
+"""Colours of runs of no registered controller (the registered ones have their own)."""
 REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.0}
 MARGIN_S = 1.0
 
@@ -37,17 +38,21 @@ def new_figure(**kwargs: Any) -> Figure:
 
 @dataclass(frozen=True)
 class Run:
-    """One flight to draw: a legend label, its log and the square it flew."""
+    """One flight to draw: a legend label, its log, the square it flew and the controller that flew it."""
 
     label: str
     log: FlightLog
     side_m: float
     alt_m: float
+    controller: str | None = None  # a flightkit.controllers name, or None if not known
 
 
-def color_of(index: int, label: str) -> str:
-    """MPC blue, PID orange, others from a fixed cycle."""
-    return COLORS.get(label.split()[0].lower(), OTHER_COLORS[index % len(OTHER_COLORS)])
+def color_of(index: int, run: Run) -> str:
+    """The colour of the run's controller (flightkit.controllers), others from a fixed cycle."""
+    for c in CONTROLLERS:
+        if c.name == run.controller:
+            return c.color
+    return OTHER_COLORS[index % len(OTHER_COLORS)]
 
 
 def flight_window(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
@@ -67,7 +72,7 @@ def _reference_line(ax: Axes, t: np.ndarray, values: np.ndarray, k: int, runs: S
     if len(runs) == 1:
         ax.plot(t, values, label="reference", **REFERENCE_STYLE)
     else:
-        color = color_of(k, runs[k].label)
+        color = color_of(k, runs[k])
         ax.plot(t, values, color=color, linestyle="--", linewidth=1.0, label=f"{runs[k].label} reference")
 
 
@@ -83,7 +88,7 @@ def _stacked(
     for k, run in enumerate(runs):
         mask, t = flight_window(run.log)
         for i, (ax, (column, _, scale)) in enumerate(zip(axes, rows, strict=True)):
-            ax.plot(t[mask], run.log[column][mask] * scale, color=color_of(k, run.label), label=run.label)
+            ax.plot(t[mask], run.log[column][mask] * scale, color=color_of(k, run), label=run.label)
             if references:
                 _reference_line(ax, t[mask], run.log[references[i]][mask] * scale, k, runs)
     for ax, (_, ylabel, _) in zip(axes, rows, strict=True):
@@ -146,7 +151,7 @@ def altitude(runs: Sequence[Run]) -> Figure:
     ax = fig.subplots()
     for k, run in enumerate(runs):
         mask, t = flight_window(run.log)
-        ax.plot(t[mask], -run.log["truth_d_m"][mask], color=color_of(k, run.label), label=run.label)
+        ax.plot(t[mask], -run.log["truth_d_m"][mask], color=color_of(k, run), label=run.label)
         _reference_line(ax, t[mask], -run.log["ref_d_m"][mask], k, runs)
     if runs:
         alt_m = runs[0].alt_m
@@ -170,7 +175,7 @@ def path(runs: Sequence[Run]) -> Figure:
     for k, run in enumerate(runs):
         mask, _ = flight_window(run.log)
         north, east = run.log["truth_n_m"][mask], run.log["truth_e_m"][mask]
-        ax.plot(east, north, color=color_of(k, run.label), label=run.label)
+        ax.plot(east, north, color=color_of(k, run), label=run.label)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("east (m)")
     ax.set_ylabel("north (m)")

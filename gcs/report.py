@@ -1,7 +1,9 @@
-"""``gcs report``: compare finished runs (MPC against PID, and both against the paper's claims).
+"""``gcs report``: compare finished runs of any controllers, and each against the paper's claims.
 
-Each run folder holds the ``summary.json`` and ``telemetry.csv`` that ``gcs fly-square`` wrote. The
-report folder gets the overlaid Figures 2–7 and ``report.md`` with the tables.
+Each run folder holds the ``summary.json`` and ``telemetry.csv`` that ``gcs fly-square`` wrote; the
+runs may be of any number and mix of controllers (:mod:`flightkit.controllers`), one column each. The
+report folder gets the overlaid Figures 2–7 and ``report.md`` with the tables. The paper's comparison
+claims set every run against the first run of the baseline controller (the PID), when there is one.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from flightkit.controllers import BASELINE_CONTROLLER, label_of
 from gcs.csvlog import read_flight_csv
 from gcs.metrics import METRICS
 from gcs.plots import FIGURES, Run, write_figures
@@ -40,7 +43,7 @@ class RunRecord:
 
 
 def load_runs(folders: Sequence[Path]) -> list[RunRecord]:
-    """Read each folder; labels are the controller names, made unique with the folder name if needed."""
+    """Read each folder; labels are the controllers' labels, made unique with the folder name if needed."""
     summaries = []
     for folder in folders:
         for name in ("summary.json", "telemetry.csv"):
@@ -52,15 +55,19 @@ def load_runs(folders: Sequence[Path]) -> list[RunRecord]:
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ReportError(f"{folder / 'summary.json'}: unreadable ({exc!r})") from None
         summaries.append((folder, summary, side_m, alt_m))
-    names = [str(summary.get("controller") or folder.name).upper() for folder, summary, _, _ in summaries]
+    controllers = [summary.get("controller") for _, summary, _, _ in summaries]
+    names = [
+        label_of(c) if c else folder.name.upper()
+        for c, (folder, _, _, _) in zip(controllers, summaries, strict=True)
+    ]
     records = []
-    for (folder, summary, side_m, alt_m), name in zip(summaries, names, strict=True):
+    for (folder, summary, side_m, alt_m), name, controller in zip(summaries, names, controllers, strict=True):
         label = f"{name} ({folder.name})" if names.count(name) > 1 else name
         try:
             log = read_flight_csv(folder / "telemetry.csv")
         except (OSError, ValueError) as exc:
             raise ReportError(f"{folder / 'telemetry.csv'}: unreadable ({exc})") from None
-        records.append(RunRecord(folder, label, summary, Run(label, log, side_m, alt_m)))
+        records.append(RunRecord(folder, label, summary, Run(label, log, side_m, alt_m, controller)))
     return records
 
 
@@ -73,13 +80,14 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
     return lines + ["| " + " | ".join(row) + " |" for row in rows]
 
 
-def _by_controller(records: Sequence[RunRecord], name: str) -> RunRecord | None:
-    found = [r for r in records if str(r.summary.get("controller", "")).lower() == name]
-    return found[0] if found else None
+def baseline_of(records: Sequence[RunRecord]) -> RunRecord | None:
+    """The run the comparison claims are measured against: the first of the baseline controller."""
+    return next((r for r in records if r.summary.get("controller") == BASELINE_CONTROLLER), None)
 
 
 def claims(records: Sequence[RunRecord]) -> list[list[str]]:
-    """Rows ``claim | per-run value | verdict`` for the paper's claims."""
+    """Rows ``claim | per-run value | verdict`` for the paper's claims; the comparisons with the
+    baseline only when there is a baseline run and another."""
 
     def per_run(key: str, limit: float) -> tuple[list[str], str]:
         values = [r.metrics.get(key) for r in records]
@@ -92,21 +100,26 @@ def claims(records: Sequence[RunRecord]) -> list[list[str]]:
     rows.append([f"altitude reached within {RISE_CLAIM_S:g} s (rise time to 95 %)", *cells, verdict])
     cells, verdict = per_run("takeoff_settling_time_2pct_s", SETTLE_CLAIM_S)
     rows.append([f"stable by {SETTLE_CLAIM_S:g} s (settling into ±2 %)", *cells, verdict])
-    mpc, pid = _by_controller(records, "mpc"), _by_controller(records, "pid")
+    baseline = baseline_of(records)
+    compared = [r for r in records if r is not baseline]
+    if baseline is None or not compared:
+        return rows
     for key, what in (("cross_track_straight_rmse_m", "cross-track"), ("alt_legs_rmse_m", "altitude")):
         cells = [f"{_number(r.metrics.get(key), 3)} m" for r in records]
-        claim = f"MPC has lower steady-state {what} error than PID (RMSE on the legs)"
-        rows.append([claim, *cells, _compare(mpc, pid, key)])
+        claim = f"lower steady-state {what} error than {label_of(BASELINE_CONTROLLER)} (RMSE on the legs)"
+        verdicts = [_compare(r, baseline, key) for r in compared]
+        if len(compared) > 1:
+            verdicts = [f"{r.label}: {v}" for r, v in zip(compared, verdicts, strict=True)]
+        rows.append([claim, *cells, "; ".join(verdicts)])
     return rows
 
 
-def _compare(mpc: RunRecord | None, pid: RunRecord | None, key: str) -> str:
-    if mpc is None or pid is None:
-        return "needs an MPC and a PID run"
-    a, b = mpc.metrics.get(key), pid.metrics.get(key)
-    if a is None or b is None:
+def _compare(run: RunRecord, baseline: RunRecord, key: str) -> str:
+    a, b = run.metrics.get(key), baseline.metrics.get(key)
+    if a is None or b is None or b == 0:
         return "no data"
-    return f"holds ({a / b:.0%} of PID)" if a < b else f"does not hold ({a / b:.0%} of PID)"
+    held = "holds" if a < b else "does not hold"
+    return f"{held} ({a / b:.0%} of {label_of(BASELINE_CONTROLLER)})"
 
 
 def metric_rows(records: Sequence[RunRecord]) -> list[list[str]]:
@@ -136,6 +149,8 @@ def markdown(records: Sequence[RunRecord], figures: Sequence[str]) -> str:
     lines += _table(["metric", *labels], metric_rows(records))
     lines += ["", "## The paper's claims", ""]
     lines += _table(["claim", *labels, "verdict"], claims(records))
+    if baseline_of(records) is None or len(records) < 2:
+        lines += ["", f"(The comparison claims need a {label_of(BASELINE_CONTROLLER)} run and another.)"]
     lines += ["", "## Figures", ""]
     for name in figures:
         caption = (FIGURES[name].__doc__ or name).splitlines()[0].rstrip(".")

@@ -1,8 +1,10 @@
 """``flystack``: fly the square with the real processes on loopback and keep the run's files.
 
-    flystack fly [--controller mpc|pid|both] [--seed N] [--out DIR] [-- extra gcs fly-square flags]
+    flystack fly [--controller NAME|both|all] [--seed N] [--out DIR] [-- extra gcs fly-square flags]
 
-``both`` flies MPC then PID with the same seed and writes a comparison report with ``gcs report``.
+NAME is a registered controller (:mod:`flightkit.controllers`). ``both`` flies MPC then PID, ``all``
+every registered controller, each with the same seed into ``DIR/<name>/``, then one ``gcs report``
+over the runs.
 """
 
 from __future__ import annotations
@@ -14,10 +16,14 @@ import time
 from pathlib import Path
 
 from flightkit.cli import OneLineArgumentParser, setup_logging
+from flightkit.controllers import COMPARISON, DEFAULT_CONTROLLER, controller_names
 from launcher.process import ComponentError
 from launcher.stack import Stack
 
 log = logging.getLogger("launcher")
+
+GROUPS = {"both": COMPARISON, "all": controller_names()}
+"""``--controller`` values that fly several controllers, in the order flown."""
 
 
 async def fly_one(run_dir: Path, controller: str, seed: int, args: list[str], sitl_args: list[str]) -> int:
@@ -37,8 +43,8 @@ async def report(run_dirs: list[Path], out_dir: Path) -> int:
 
 
 async def fly(controller: str, seed: int, out_dir: Path, args: list[str], sitl_args: list[str]) -> int:
-    """Fly one controller or both and, for both, write the comparison report."""
-    controllers = ["mpc", "pid"] if controller == "both" else [controller]
+    """Fly one controller or a group (:data:`GROUPS`) and, for a group, write the comparison report."""
+    controllers = list(GROUPS.get(controller, (controller,)))
     runs = {c: out_dir / c if len(controllers) > 1 else out_dir for c in controllers}
     for name, run_dir in runs.items():
         code = await fly_one(run_dir, name, seed, args, sitl_args)
@@ -58,7 +64,10 @@ def main(argv: list[str] | None = None) -> None:
     parser = OneLineArgumentParser(prog="flystack", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     fly_p = sub.add_parser("fly", help="fly the square mission")
-    fly_p.add_argument("--controller", choices=["mpc", "pid", "both"], default="mpc")
+    fly_p.add_argument(
+        "--controller", choices=[*controller_names(), *GROUPS], default=DEFAULT_CONTROLLER,
+        help=f"a controller, both (MPC then PID) or all (every controller); default {DEFAULT_CONTROLLER}",
+    )
     fly_p.add_argument("--seed", type=int, default=0)
     fly_p.add_argument("--out", type=Path, default=None, help="run folder (default runs/<time>)")
     fly_p.add_argument("--sitl-arg", action="append", default=[], help="extra sitl flag (repeatable)")

@@ -21,6 +21,7 @@ import os
 from pathlib import Path
 from types import TracebackType
 
+from flightkit.controllers import DEFAULT_CONTROLLER
 from launcher.ports import free_udp_ports
 from launcher.process import Component, ComponentError
 
@@ -47,7 +48,7 @@ class Stack:
     def __init__(
         self,
         run_dir: Path,
-        controller: str = "mpc",
+        controller: str = DEFAULT_CONTROLLER,
         seed: int = 0,
         speed: float = 0.0,
         sitl_args: list[str] | None = None,

@@ -1,12 +1,13 @@
-"""The autopilot's controllers: one position-controller interface, two position controllers, one inner loop.
+"""The autopilot's controllers, in two levels, and the registry that builds each named controller.
 
-    50 Hz   PositionController (PidPositionController | MpcPositionController)
+    50 Hz   PositionController (PidPositionController | Fallback(MpcPositionController, PID))
                 EstimatedState + ReferenceHorizon → AttitudeThrustSetpoint   (both via ThrustVector, eq 17–18)
-    250 Hz  AttitudeController   AttitudeThrustSetpoint → RateThrustSetpoint
-            RateController       RateThrustSetpoint → TorqueThrustSetpoint
-            ControlAllocator     TorqueThrustSetpoint → motor commands in [0, 1] (inverse of eq 10)
+    250 Hz  InnerLoop: a VehicleController (AttitudeRateCascade: AttitudeController → RateController,
+                or one that replaces it) AttitudeThrustSetpoint → TorqueThrustSetpoint,
+            then ControlAllocator TorqueThrustSetpoint → motor commands in [0, 1] (inverse of eq 10)
 
-``CONFIG_CLASSES`` lists every config dataclass whose fields are MAVLink parameters (see docs/control.md).
+:mod:`autopilot.control.registry` builds each controller of :mod:`flightkit.controllers` and lists the
+config classes whose fields are MAVLink parameters (``CONTROL_CONFIGS``, see docs/control.md).
 """
 
 from autopilot.control.allocation import (
@@ -16,23 +17,22 @@ from autopilot.control.allocation import (
     wrench_from_commands,
 )
 from autopilot.control.attitude import AttitudeConfig, AttitudeController
-from autopilot.control.interface import PositionController
+from autopilot.control.fallback import Fallback
+from autopilot.control.inner_loop import AttitudeRateCascade, InnerLoop, InnerLoopOutput, Motors
+from autopilot.control.interface import (
+    ControllerDiagnostics,
+    PositionController,
+    ReferenceShape,
+    Solver,
+    SolverStats,
+    VehicleController,
+)
 from autopilot.control.mpc_position import MpcConfig, MpcPlan, MpcPositionController
 from autopilot.control.pid_position import POSITION_RATE_HZ, PidPositionConfig, PidPositionController
 from autopilot.control.rate import RATE_LOOP_HZ, RateConfig, RateController
 from autopilot.control.thrust_vector import AccelerationLimits, ThrustVector, ThrustVectorConfig
 
-CONFIG_CLASSES: tuple[type, ...] = (
-    ThrustVectorConfig,
-    PidPositionConfig,
-    MpcConfig,
-    AttitudeConfig,
-    RateConfig,
-    AllocationConfig,
-)
-
 __all__ = [
-    "CONFIG_CLASSES",
     "POSITION_RATE_HZ",
     "RATE_LOOP_HZ",
     "AccelerationLimits",
@@ -40,7 +40,13 @@ __all__ = [
     "AllocationResult",
     "AttitudeConfig",
     "AttitudeController",
+    "AttitudeRateCascade",
     "ControlAllocator",
+    "ControllerDiagnostics",
+    "Fallback",
+    "InnerLoop",
+    "InnerLoopOutput",
+    "Motors",
     "MpcConfig",
     "MpcPlan",
     "MpcPositionController",
@@ -49,7 +55,11 @@ __all__ = [
     "PositionController",
     "RateConfig",
     "RateController",
+    "ReferenceShape",
+    "Solver",
+    "SolverStats",
     "ThrustVector",
     "ThrustVectorConfig",
+    "VehicleController",
     "wrench_from_commands",
 ]

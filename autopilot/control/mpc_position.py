@@ -1,4 +1,4 @@
-"""Linear MPC position controller on OSQP (the paper's eq 14–15), with the PID cascade as fallback.
+"""Linear MPC position controller on OSQP (the paper's eq 14–15).
 
 Each 50 Hz step solves, for the three NED axes at once (decoupled models, one sparse QP)::
 
@@ -22,11 +22,11 @@ the estimated velocity, follows the reference. The first command u_0 goes throug
 vector (eq 17–18), scaled by the estimated mass (:class:`MassEstimator`: the thrust vector assumes the
 nominal one).
 
-A step falls back to the owned :class:`PidPositionController` (bumplessly) when the QP is not solved
-to tolerance within ``LMPC_MAX_ITER`` iterations, takes longer than ``LMPC_BUDGET_MS`` of wall time
-when that budget is set (off by default: a wall-clock decision would make a lockstep flight depend
-on the machine's load), or the reference or estimate is not finite; ``solve_failures`` and
-``fallbacks`` count them.
+A step has no answer (``update`` returns None, and the registry's :class:`Fallback` lets the PID
+cascade fly it) when the QP is not solved to tolerance within ``LMPC_MAX_ITER`` iterations, takes
+longer than ``LMPC_BUDGET_MS`` of wall time when that budget is set (off by default: a wall-clock
+decision would make a lockstep flight depend on the machine's load), or the reference or estimate is
+not finite; ``solve_failures`` counts the QPs not solved.
 """
 
 from __future__ import annotations
@@ -40,15 +40,10 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from autopilot.control.interface import ReferenceShape, SolverStats
 from autopilot.control.mpc_model import AUG_STATES, AxisModel, DisturbanceObserver, MassEstimator
-from autopilot.control.pid_position import (
-    POSITION_RATE_HZ,
-    PidPositionConfig,
-    PidPositionController,
-    heading_of,
-    hold_setpoint,
-)
-from autopilot.control.thrust_vector import ThrustVectorConfig
+from autopilot.control.pid_position import POSITION_RATE_HZ, heading_of
+from autopilot.control.thrust_vector import ThrustVector, ThrustVectorConfig
 from autopilot.paramspec import param
 from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHorizon
 from flightkit.airframe import Airframe, load_airframe
@@ -116,19 +111,17 @@ class MpcPlan:
 
 
 class MpcPositionController:
-    """Linear MPC (implements :class:`PositionController`); owns a PID controller for fallback."""
+    """Linear MPC (implements :class:`Solver` at the position level: None when a step has no answer)."""
 
     def __init__(
         self,
         config: MpcConfig | None = None,
-        pid_config: PidPositionConfig | None = None,
         thrust_config: ThrustVectorConfig | None = None,
         airframe: Airframe | None = None,
     ) -> None:
         self.config = cfg = config or MpcConfig()
         af = airframe or load_airframe()
-        self.pid = PidPositionController(pid_config, thrust_config, af)
-        self.thrust_vector = self.pid.thrust_vector
+        self.thrust_vector = ThrustVector(thrust_config or ThrustVectorConfig(), af)
         self.n = int(cfg.horizon)
         self.dt_s = cfg.dt_s
         self._drag_per_s = (
@@ -158,8 +151,8 @@ class MpcPositionController:
         self.mass = MassEstimator(cfg.tau_mass_s)
         self._setup_qp(r_du)
 
+        self.solves = 0
         self.solve_failures = 0
-        self.fallbacks = 0
         self.solve_times_s: deque[float] = deque(maxlen=SOLVE_TIME_SAMPLES)
         self.iterations: deque[int] = deque(maxlen=SOLVE_TIME_SAMPLES)
         self.last_solve_time_s = 0.0
@@ -250,44 +243,43 @@ class MpcPositionController:
         self.observer.reset(acc_last, dist)
         self.mass.reset()
         self._u_applied = acc_last
-        self._last_out = last
         self._prev: tuple[int, np.ndarray, np.ndarray] | None = None
-        self._pid_active = False
 
-    def update(self, state: EstimatedState, ref: ReferenceHorizon) -> AttitudeThrustSetpoint:
-        """One 50 Hz MPC step (or a counted PID fallback step)."""
+    def update(self, state: EstimatedState, ref: ReferenceHorizon) -> AttitudeThrustSetpoint | None:
+        """One 50 Hz MPC step; None if the estimate or reference is not finite or the QP not solved."""
         pos, vel = state.pos_ned_m, state.vel_ned_mps
         if not (np.isfinite(pos).all() and np.isfinite(vel).all()):
             self._prev = None
-            self.fallbacks += 1
-            out = hold_setpoint(state, self.thrust_vector)
-            return self._applied(out)
+            return None
         self._observe(state)
         rows = self._reference_rows(ref)
-        out = None
-        if rows is not None:
-            u0 = self._solve(pos, vel, rows)
-            if u0 is not None:
-                yaw = float(ref.yaw_rad[0]) if len(ref.yaw_rad) else math.nan
-                if not math.isfinite(yaw):
-                    yaw = heading_of(state)
-                a = self.mass.to_nominal(u0)
-                out = self.thrust_vector.setpoint(state.time_us, a[0], a[1], a[2], yaw)
-                self._pid_active = False
-        if out is None:
-            self.fallbacks += 1
-            if not self._pid_active:
-                self.pid.reset(state, self._last_out)
-                self._pid_active = True
-            out = self.pid.update(state, ref)
-        return self._applied(out)
+        if rows is None:
+            return None
+        u0 = self._solve(pos, vel, rows)
+        if u0 is None:
+            return None
+        yaw = float(ref.yaw_rad[0]) if len(ref.yaw_rad) else math.nan
+        if not math.isfinite(yaw):
+            yaw = heading_of(state)
+        a = self.mass.to_nominal(u0)
+        return self.thrust_vector.setpoint(state.time_us, a[0], a[1], a[2], yaw)
+
+    def applied(self, command: AttitudeThrustSetpoint) -> None:
+        """Keep what the setpoint flown realises (with the estimated mass) as the applied command."""
+        self._u_applied = self.mass.from_nominal(command.acc_cmd_ned_mps2)
+
+    @property
+    def reference_shape(self) -> ReferenceShape:
+        """The horizon it reads: N + 1 rows at its prediction step."""
+        return ReferenceShape(self.dt_s, self.n)
+
+    def solver_stats(self) -> SolverStats:
+        """Solves and QPs not solved since built, and the last solve."""
+        return SolverStats(
+            self.solves, self.solve_failures, self.last_solve_time_s, self.last_iterations, self.last_status
+        )
 
     # ----------------------------------------------------------------------------------- internals
-    def _applied(self, out: AttitudeThrustSetpoint) -> AttitudeThrustSetpoint:
-        """Keep what the setpoint realises (with the estimated mass) as the applied command."""
-        self._u_applied = self.mass.from_nominal(out.acc_cmd_ned_mps2)
-        self._last_out = out
-        return out
 
     def _observe(self, state: EstimatedState) -> None:
         """Update the disturbance estimate over the time since the previous call (if plausible)."""
@@ -353,6 +345,7 @@ class MpcPositionController:
         self._l[: self._n_eq] = eq
         self._u[: self._n_eq] = eq
 
+        self.solves += 1
         t0 = time.perf_counter()
         self._solver.update(q=self._q, l=self._l, u=self._u)
         res = self._solver.solve(raise_error=False)

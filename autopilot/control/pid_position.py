@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.control.interface import ReferenceShape
 from autopilot.control.thrust_vector import ThrustVector, ThrustVectorConfig
 from autopilot.paramspec import param
 from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHorizon
@@ -103,6 +104,11 @@ class PidPositionController:
         self._last_time_us: int | None = None
         self._bumpless_acc: np.ndarray | None = None
         self.last_update_valid = True
+
+    @property
+    def reference_shape(self) -> ReferenceShape:
+        """The horizon it reads: row 0 only (the PX4 trajectory setpoint)."""
+        return ReferenceShape(1.0 / POSITION_RATE_HZ, 0)
 
     @property
     def integrator_mps2(self) -> np.ndarray:

@@ -1,7 +1,8 @@
 """The navigation's parameters: reference limits, mission and return settings, failsafes, land detector.
 
 Names follow PX4 where PX4 has the setting. ``CTRL_TYPE`` and ``NAV_ACC_RAD`` are fixed by the
-interface contract. The parameter server publishes ``specs_of`` each class in :data:`CONFIG_CLASSES`.
+interface contract; CTRL_TYPE's values, default and description come from :mod:`flightkit.controllers`.
+The parameter server publishes ``specs_of`` each class in :data:`CONFIG_CLASSES`.
 """
 
 from __future__ import annotations
@@ -11,13 +12,7 @@ from enum import IntEnum
 
 from autopilot.navigation.reference import MotionLimits
 from autopilot.paramspec import param
-
-
-class ControllerType(IntEnum):
-    """Values of CTRL_TYPE."""
-
-    PID = 0
-    MPC = 1
+from flightkit.controllers import CONTROLLERS, DEFAULT_CONTROLLER, controller_info, ctrl_type_description
 
 
 class DataLinkLossAction(IntEnum):
@@ -103,11 +98,11 @@ class NavigationConfig:
     )
     controller_type: int = param(
         "CTRL_TYPE",
-        ControllerType.MPC.value,
+        controller_info(DEFAULT_CONTROLLER).ctrl_type,
         0,
-        1,
+        len(CONTROLLERS) - 1,
         "",
-        "Position controller: 0 = PID, 1 = MPC; switchable in flight",
+        ctrl_type_description(),
         is_int=True,
     )
 

@@ -1,4 +1,5 @@
-"""The flight core frame by frame, without sockets: motors follow arming, launch and landing."""
+"""The flight core frame by frame, without sockets: motors follow arming, launch and landing; what it
+publishes (its FlightRecord) says so."""
 
 from __future__ import annotations
 
@@ -51,23 +52,29 @@ def aligned_core() -> FlightCore:
 
 
 def test_disarmed_motors_are_off_and_prearm_passes(aligned_core: FlightCore) -> None:
-    assert aligned_core.motors == (0.0, 0.0, 0.0, 0.0)
+    record = aligned_core.record
+    assert record.motors == (0.0, 0.0, 0.0, 0.0) and not record.armed
     assert aligned_core.commander.prearm_ok, aligned_core.commander.prearm_reasons
-    assert aligned_core.state.valid
+    assert record.estimate.state.valid
+    assert record.attitude_sp is None and record.rate_sp is None and record.torque_sp is None
 
 
 def test_armed_on_the_ground_idles_then_takeoff_spins_up(aligned_core: FlightCore) -> None:
     core = aligned_core
-    idle = core.allocator.config.cmd_min
+    idle = _defaults()["MOT_CMD_MIN"]
     assert core.commander.arm().accepted
     motors = _run_at_rest(core, 2500 * FRAME_US, 50)
     assert all(m == (idle,) * 4 for m in motors[1:])
     assert core.commander.takeoff(5.0).accepted
     motors = _run_at_rest(core, 2550 * FRAME_US, 50)
     assert all(math.isfinite(c) and 0.0 <= c <= 1.0 for m in motors for c in m)
-    hover_cmd = core.airframe.hover_rotor_speed_radps / core.airframe.rotor_speed_max_radps
+    airframe = load_airframe()
+    hover_cmd = airframe.hover_rotor_speed_radps / airframe.rotor_speed_max_radps
     assert min(motors[-1]) > 0.9 * hover_cmd  # climbing: about hover thrust or more
-    assert core.attitude_sp is not None and core.rate_sp is not None
+    record = core.record
+    assert record.motors == motors[-1] and record.armed
+    assert record.attitude_sp is not None and record.rate_sp is not None and record.torque_sp is not None
+    assert record.thrust_frac == record.attitude_sp.thrust_n / airframe.max_thrust_n > 0.0
 
 
 def test_a_non_finite_imu_sample_never_reaches_the_motors(aligned_core: FlightCore) -> None:

@@ -1,4 +1,5 @@
-"""Body-rate PID → torque, anti-windup, and the attitude + rate + allocation loop closed on a rigid body."""
+"""Body-rate PID → torque, anti-windup, and the inner loop (attitude P → rate PID → allocation) closed on a
+rigid body."""
 
 from __future__ import annotations
 
@@ -7,7 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.control import AttitudeController, ControlAllocator, RateConfig, RateController
+from autopilot.control import (
+    AttitudeController,
+    AttitudeRateCascade,
+    ControlAllocator,
+    InnerLoop,
+    RateConfig,
+    RateController,
+)
 from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, RateThrustSetpoint
 from flightkit.airframe import load_airframe
 from flightkit.frames import euler_from_quat, quat_from_euler
@@ -85,15 +93,16 @@ def _fly_attitude(
     target_rpy: tuple[float, float, float], duration_s: float
 ) -> tuple[RotationalPlant, np.ndarray]:
     plant = RotationalPlant(AF)
-    att, rate, alloc = AttitudeController(), RateController(airframe=AF), ControlAllocator(airframe=AF)
+    loop = InnerLoop(
+        AttitudeRateCascade(AttitudeController(), RateController(airframe=AF)), ControlAllocator(airframe=AF)
+    )
     sp = AttitudeThrustSetpoint(0, quat_from_euler(*target_rpy), AF.mass_kg * 9.80665)
     hist = []
     for i in range(round(duration_s * 250)):
-        st = plant.state(i * 4000)
-        res = alloc.allocate(rate.update(st, att.update(st, sp)))
-        rate.set_saturation(res.saturation_positive, res.saturation_negative)
-        assert ((res.commands >= 0.0) & (res.commands <= 1.0)).all()
-        plant.step(res.commands, 0.004)
+        out = loop.update(plant.state(i * 4000), sp)
+        assert all(0.0 <= c <= 1.0 for c in out.motors)
+        assert out.torque_sp.rates_frd_rps is not None  # the rate setpoint the torque is for
+        plant.step(np.array(out.motors), 0.004)
         hist.append(np.degrees(euler_from_quat(plant.quat)))
     return plant, np.array(hist)
 
