@@ -3,7 +3,7 @@
 # make lint  - ruff
 # make bench - the benchmarks in bench/ (tables on stdout, JSON in bench/out/)
 #
-# Variables: CONTROLLER=mpc|pid|both (both), SEED=N (0), OUT=DIR (runs/<time>),
+# Variables: CONTROLLER=NAME|both|all (both; NAME from flightkit/controllers.py), SEED=N (0), OUT=DIR (runs/<time>),
 #            SITL_ARGS="--wind=3,0,0 --mass-scale=1.2" (extra plant flags), PYTEST_ARGS="-k mission"
 PYTHON ?= python3
 VENV ?= .venv

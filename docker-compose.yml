@@ -2,6 +2,7 @@
 # flies the square once; the run folder lands in ./runs on the host.
 # Without an image registry: ../shared/tools/local-docker, then
 #   BASE_IMAGE=sitl-base:bookworm docker-compose up --build --abort-on-container-exit --exit-code-from gcs
+# CONTROLLER (default mpc) is any name of flightkit/controllers.py (pid, mpc, ...); SEED and SITL_SPEED too.
 x-image: &image
   build:
     context: .

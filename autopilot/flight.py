@@ -117,6 +117,11 @@ class FlightCore:
         self._pending_gps = gps
         self._last_gps = gps
 
+    def controller(self, name: str) -> FlightController:
+        """The built controller ``name`` (KeyError if not registered), for benchmarks and tests that drive
+        one directly; its counts reach :attr:`record` at the next frame."""
+        return self._controllers[name]
+
     # -- configuration ------------------------------------------------------------------------------
 
     def _build_controllers(self, values: Mapping[str, float]) -> None:

@@ -22,7 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.control import MpcConfig, MpcPositionController, PidPositionController
+from autopilot.control import (
+    Fallback,
+    MpcConfig,
+    MpcPositionController,
+    PidPositionController,
+    PositionController,
+)
 from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHorizon
 from bench.flight_model import SquareMission, cross_track, fly, takeoff_metrics
 
@@ -33,7 +39,7 @@ NOISE = {"noise_pos_m": 0.02, "noise_vel_mps": 0.03}
 class TimedController:
     """Wraps a position controller to time each whole ``update`` call (wall clock, benchmark only)."""
 
-    def __init__(self, inner: MpcPositionController | PidPositionController) -> None:
+    def __init__(self, inner: PositionController) -> None:
         self.inner = inner
         self.update_times_s: list[float] = []
 
@@ -73,7 +79,8 @@ def run(horizons: list[int], seed: int) -> dict:
     results["mpc"] = {}
     for n in horizons:
         mpc = MpcPositionController(dataclasses.replace(MpcConfig(), horizon=n))
-        timed = TimedController(mpc)
+        flown = Fallback(mpc, PidPositionController())  # as the autopilot's registry builds it
+        timed = TimedController(flown)
         log = fly(timed, mission, rows=n + 1, seed=seed, **NOISE)
         iters = np.asarray(mpc.iterations)
         results["mpc"][str(n)] = {
@@ -87,7 +94,7 @@ def run(horizons: list[int], seed: int) -> dict:
                 "max": int(iters.max()),
             },
             "solve_failures": mpc.solve_failures,
-            "fallbacks": mpc.fallbacks,
+            "fallbacks": flown.fallbacks,
             **_tracking(log, mission),
         }
     return results

@@ -1,4 +1,5 @@
-"""Tracking benchmark: MPC against PID on the full stack, over seeds, nominal and with model error and wind.
+"""Tracking benchmark: the controllers against the PID on the full stack, over seeds, nominal and with
+model error and wind.
 
 Every flight is the real thing: ``sitl``, ``autopilot`` and ``gcs fly-square`` on loopback UDP through
 :class:`launcher.stack.Stack` (as ``flystack fly`` starts them), lockstep and unthrottled, one after
@@ -15,13 +16,15 @@ wind3      ``--wind 3,0,0`` (3 m/s from the south, with the plant's default gust
 no-noise   ``--no-noise`` (perfect sensors, no gusts: only with ``--conditions``, a diagnostic)
 ========== ===========================
 
-Prints one table per condition (mean ± std over the seeds, MPC/PID ratio of the means), the
-robustness summary and issue #7's verdicts, and writes ``bench/out/tracking.json``. The run folders
+Prints one table per condition (mean ± std over the seeds, each controller's ratio of the means to the
+PID's), the robustness summary and issue #7's verdicts (each controller against the PID), and writes
+``bench/out/tracking.json``. The controllers are those of :mod:`flightkit.controllers` (default: MPC
+and PID). The run folders
 stay in ``bench/out/tracking_runs/<condition>/<controller>-seed<N>/``. ``--param NAME=VALUE`` flies
 with autopilot parameters other than the defaults (written to the run's ``--state-dir`` before the
 autopilot starts, as a parameter set over MAVLink would persist them), e.g. another MPC tuning.
 
-    python -m bench.bench_tracking [--seeds 5] [--conditions nominal,mass+20,...] [--controllers mpc,pid]
+    python -m bench.bench_tracking [--seeds 5] [--conditions nominal,mass+20,...] [--controllers mpc,pid,...]
                                    [--param LMPC_Q_POS_XY=40 ...] [--runs-dir DIR] [--out FILE]
                                    [--timeout 180] [--reuse]
 """
@@ -46,6 +49,7 @@ import numpy as np
 from autopilot.app import CONFIG_CLASSES as AUTOPILOT_CONFIGS
 from autopilot.paramspec import specs_of
 from autopilot.services.params import ParamStore
+from flightkit.controllers import BASELINE_CONTROLLER, COMPARISON, controller_names, label_of
 from gcs.metrics import METRICS
 from launcher.process import ComponentError
 from launcher.stack import Stack
@@ -64,7 +68,8 @@ CONDITIONS: dict[str, list[str]] = {
     "no-noise": ["--no-noise"],
 }
 DEFAULT_CONDITIONS = ("nominal", "mass+20", "mass-20", "inertia+20", "inertia-20", "wind3")
-CONTROLLERS = ("mpc", "pid")
+BASELINE = BASELINE_CONTROLLER
+"""What every other controller's ratios and verdicts are measured against."""
 
 TABLE_KEYS = (
     "takeoff_rise_time_s", "takeoff_overshoot_pct", "takeoff_settling_time_2pct_s",
@@ -84,8 +89,8 @@ DIAGNOSTIC_KEYS = (
 LABELS = {m.key: m.label for m in METRICS}
 
 NOMINAL_GAIN = 0.30
-"""Issue #7: in nominal conditions the MPC's estimated straight-leg cross-track RMSE is at least this
-much below the PID's; under model error and wind it is not above the PID's."""
+"""Issue #7: in nominal conditions a controller's estimated straight-leg cross-track RMSE is at least
+this much below the PID's (the claim made for the MPC); under model error and wind it is not above."""
 REQUIREMENT_KEY = "est_cross_track_straight_rmse_m"
 RISE_CLAIM_S, SETTLE_CLAIM_S = 4.0, 5.0
 
@@ -196,13 +201,15 @@ def condition_stats(runs: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str
     return {c: {k: stats(records, k) for k in keys} for c, records in runs.items()}
 
 
-def paired_ratio(runs: dict[str, list[dict[str, Any]]], key: str) -> dict[str, float | int | None]:
-    """MPC/PID of ``key`` seed by seed (the flights of one seed are paired: same noise, same start
-    time), mean ± standard error over the seeds both flew."""
+def paired_ratio(
+    runs: dict[str, list[dict[str, Any]]], key: str, controller: str
+) -> dict[str, float | int | None]:
+    """``controller``/PID of ``key`` seed by seed (the flights of one seed are paired: same noise, same
+    start time), mean ± standard error over the seeds both flew."""
     by_seed = {c: {r["seed"]: r["metrics"].get(key) for r in runs.get(c, []) if r["exit_code"] == 0}
-               for c in ("mpc", "pid")}
-    ratios = np.array([m / by_seed["pid"][s] for s, m in by_seed["mpc"].items()
-                       if m is not None and by_seed["pid"].get(s)], dtype=float)
+               for c in (controller, BASELINE)}
+    ratios = np.array([m / by_seed[BASELINE][s] for s, m in by_seed[controller].items()
+                       if m is not None and by_seed[BASELINE].get(s)], dtype=float)
     if ratios.size == 0:
         return {"mean": None, "se": None, "n": 0}
     se = float(ratios.std(ddof=1) / math.sqrt(ratios.size)) if ratios.size > 1 else 0.0
@@ -213,28 +220,37 @@ def verdicts(
     all_stats: dict[str, dict[str, dict[str, dict[str, Any]]]],
     runs: dict[str, dict[str, list[dict[str, Any]]]],
 ) -> list[dict[str, Any]]:
-    """Issue #7's requirement per condition (on the means over seeds), with the paired ratio."""
+    """Issue #7's requirement per condition and controller against the PID (on the means over seeds),
+    with the paired ratio."""
     out = []
     for condition, by_ctrl in all_stats.items():
-        if not {"mpc", "pid"} <= set(by_ctrl):
+        if BASELINE not in by_ctrl:
             continue
-        mpc, pid = by_ctrl["mpc"][REQUIREMENT_KEY]["mean"], by_ctrl["pid"][REQUIREMENT_KEY]["mean"]
-        if mpc is None or pid is None:
-            continue
-        limit = (1.0 - NOMINAL_GAIN) * pid if condition == "nominal" else pid
-        out.append(
-            {
-                "condition": condition,
-                "claim": "issue #7: est. straight-leg cross-track RMSE "
-                + ("≥ 30 % below PID" if condition == "nominal" else "not above PID"),
-                "mpc": mpc,
-                "pid": pid,
-                "reduction_pct": 100.0 * (1.0 - mpc / pid),
-                "paired_ratio": paired_ratio(runs[condition], REQUIREMENT_KEY),
-                "holds": mpc <= limit,
-            }
-        )
+        baseline = by_ctrl[BASELINE][REQUIREMENT_KEY]["mean"]
+        for controller in compared(by_ctrl):
+            value = by_ctrl[controller][REQUIREMENT_KEY]["mean"]
+            if value is None or baseline is None:
+                continue
+            limit = (1.0 - NOMINAL_GAIN) * baseline if condition == "nominal" else baseline
+            out.append(
+                {
+                    "condition": condition,
+                    "controller": controller,
+                    "claim": "issue #7: est. straight-leg cross-track RMSE "
+                    + ("≥ 30 % below PID" if condition == "nominal" else "not above PID"),
+                    "value": value,
+                    "baseline": baseline,
+                    "reduction_pct": 100.0 * (1.0 - value / baseline),
+                    "paired_ratio": paired_ratio(runs[condition], REQUIREMENT_KEY, controller),
+                    "holds": value <= limit,
+                }
+            )
     return out
+
+
+def compared(by_ctrl: dict[str, Any]) -> list[str]:
+    """The controllers set against the PID: every one flown but the PID, if the PID flew."""
+    return [c for c in by_ctrl if c != BASELINE] if BASELINE in by_ctrl else []
 
 
 def paper_claims(runs: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[str, Any]]:
@@ -272,17 +288,19 @@ def _digits(key: str) -> int:
 
 
 def print_condition(name: str, by_ctrl: dict[str, dict[str, dict[str, Any]]]) -> None:
-    """One condition's table: every metric, mean ± std per controller, and MPC/PID."""
+    """One condition's table: every metric, mean ± std per controller, and each one's ratio to the PID."""
     ctrls = list(by_ctrl)
-    header = ["metric", *(c.upper() for c in ctrls)] + (["MPC/PID"] if {"mpc", "pid"} <= set(ctrls) else [])
+    others = compared(by_ctrl)
+    header = ["metric", *(label_of(c) for c in ctrls), *(f"{label_of(c)}/PID" for c in others)]
     rows = []
     for key in (*TABLE_KEYS, "", *DIAGNOSTIC_KEYS):
         if not key:
             rows.append(["(diagnostics)"] + [""] * (len(header) - 1))
             continue
         row = [LABELS[key], *(_cell(by_ctrl[c][key], _digits(key)) for c in ctrls)]
-        if "MPC/PID" in header:
-            a, b = by_ctrl["mpc"][key]["mean"], by_ctrl["pid"][key]["mean"]
+        b = by_ctrl[BASELINE][key]["mean"] if others else None
+        for c in others:
+            a = by_ctrl[c][key]["mean"]
             row.append(_fmt(a / b, 2) if a is not None and b else "–")
         rows.append(row)
     print(f"\n== {name} ({' '.join(CONDITIONS[name]) or 'no sitl flags'})")
@@ -300,16 +318,18 @@ def print_table(header: list[str], rows: list[list[str]]) -> None:
 def print_summary(result: dict[str, Any]) -> None:
     """The robustness table and the verdicts."""
     print("\n== robustness: straight-leg cross-track RMSE (m), mean ± std over seeds")
-    header = ["condition", "MPC est.", "PID est.", "MPC/PID", "MPC truth", "PID truth"]
+    header = ["condition", "controller", "est.", "PID est.", "/PID", "truth", "PID truth"]
     rows = []
+    truth = "cross_track_straight_rmse_m"
     for name, by_ctrl in result["stats"].items():
-        if not {"mpc", "pid"} <= set(by_ctrl):
-            continue
-        mpc, pid = by_ctrl["mpc"], by_ctrl["pid"]
-        e_m, e_p = mpc[REQUIREMENT_KEY], pid[REQUIREMENT_KEY]
-        truth = "cross_track_straight_rmse_m"
-        ratio = _fmt(e_m["mean"] / e_p["mean"], 2) if e_m["mean"] and e_p["mean"] else "–"
-        rows.append([name, _cell(e_m, 4), _cell(e_p, 4), ratio, _cell(mpc[truth], 4), _cell(pid[truth], 4)])
+        for controller in compared(by_ctrl):
+            own, pid = by_ctrl[controller], by_ctrl[BASELINE]
+            e_c, e_p = own[REQUIREMENT_KEY], pid[REQUIREMENT_KEY]
+            ratio = _fmt(e_c["mean"] / e_p["mean"], 2) if e_c["mean"] and e_p["mean"] else "–"
+            rows.append([
+                name, label_of(controller), _cell(e_c, 4), _cell(e_p, 4), ratio, _cell(own[truth], 4),
+                _cell(pid[truth], 4),
+            ])
     print_table(header, rows)
     late = [
         f"{name} {controller} seed {r['seed']} (+{r['start_late_s']:.2f} s)"
@@ -323,16 +343,16 @@ def print_summary(result: dict[str, Any]) -> None:
     print("\n== verdicts")
     for v in result["verdicts"]:
         state = "holds" if v["holds"] else "FAILS"
-        pr = v["paired_ratio"]
-        paired = f"; seed by seed MPC/PID {pr['mean']:.2f} ± {pr['se']:.2f}" if pr["mean"] is not None else ""
+        pr, label = v["paired_ratio"], label_of(v["controller"])
+        paired = "" if pr["mean"] is None else f"; seed by seed {label}/PID {pr['mean']:.2f} ± {pr['se']:.2f}"
         print(
-            f"  {v['condition']:<11} {v['claim']}: MPC {v['mpc']:.4f} m, PID {v['pid']:.4f} m "
+            f"  {v['condition']:<11} {v['claim']}: {label} {v['value']:.4f} m, PID {v['baseline']:.4f} m "
             f"({v['reduction_pct']:+.0f} % lower{paired}): {state}"
         )
     for c in result["paper_claims"]:
-        n = c["flights"]
+        n, label = c["flights"], label_of(c["controller"])
         print(
-            f"  paper, {c['controller'].upper()}: altitude within 4 s in {c['rise_within_4s']}/{n} flights, "
+            f"  paper, {label}: altitude within 4 s in {c['rise_within_4s']}/{n} flights, "
             f"settled (±2 %) by 5 s in {c['settled_2pct_by_5s']}/{n}"
         )
 
@@ -381,7 +401,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default=",".join(DEFAULT_CONDITIONS),
         help="comma-separated, of: " + ", ".join(CONDITIONS) + f" (default {','.join(DEFAULT_CONDITIONS)})",
     )
-    p.add_argument("--controllers", default=",".join(CONTROLLERS), help="comma-separated: mpc, pid")
+    p.add_argument(
+        "--controllers", default=",".join(COMPARISON),
+        help=f"comma-separated, of: {', '.join(controller_names())} (default {','.join(COMPARISON)})",
+    )
     p.add_argument("--timeout", type=float, default=180.0, help="wall-clock limit of one flight (s)")
     p.add_argument("--runs-dir", type=Path, default=RUNS_DIR, help="where the run folders go")
     p.add_argument("--out", type=Path, default=OUT_PATH, help="the JSON written")
@@ -393,7 +416,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     opts.conditions = [c.strip() for c in opts.conditions.split(",") if c.strip()]
     opts.controllers = [c.strip() for c in opts.controllers.split(",") if c.strip()]
     bad = [c for c in opts.conditions if c not in CONDITIONS] + [
-        c for c in opts.controllers if c not in CONTROLLERS
+        c for c in opts.controllers if c not in controller_names()
     ]
     if bad or opts.seeds < 1:
         p.error(f"unknown condition or controller {bad}" if bad else "--seeds must be >= 1")

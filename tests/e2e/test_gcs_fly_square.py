@@ -1,6 +1,6 @@
 """End to end: the real plant, autopilot and ground station over loopback UDP, started by the launcher.
 
-The square is flown once per controller (seed 0) and judged on the ground station's summary.json
+The square is flown once per registered controller (seed 0) and judged on the ground station's summary.json
 against the targets of the flight-stack issue; the failure paths a user meets (no vehicle, a mission
 the autopilot refuses, Ctrl-C in flight) end with one clear message and leave nothing running.
 """
@@ -20,6 +20,10 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from autopilot.control.registry import CONTROL_CONFIGS, build_controllers, build_inner_loop
+from autopilot.paramspec import specs_of
+from flightkit.airframe import load_airframe
+from flightkit.controllers import CONTROLLERS, controller_names, label_of
 from flightkit.frames import ned_to_geodetic
 from flightkit.transport import mavlink
 from gcs.client import MissionItem, MissionRefusedError, ParamError, connect
@@ -49,6 +53,15 @@ TRACKING_TARGETS_M = {"mpc": (0.08, 0.25, 0.20), "pid": (0.25, None, 0.35)}
 RISE_TIME_MAX_S, OVERSHOOT_MAX_PCT = 3.0, 5.0
 
 
+def controllers_with_a_solver() -> list[str]:
+    """The registered controllers whose diagnostics carry solver statistics (an online solver, with a
+    fallback whose steps MPC_FALLBK counts)."""
+    values = {spec.name: spec.default for cls in CONTROL_CONFIGS for spec in specs_of(cls)}
+    airframe = load_airframe()
+    built = build_controllers(values, airframe, build_inner_loop(values, airframe).cascade)
+    return [name for name, controller in built.items() if controller.diagnostics().solver is not None]
+
+
 def fly_square_args(out: Path, controller: str, *extra: str) -> list[str]:
     """``gcs fly-square`` with the square of the issue, into ``out``."""
     args = ["fly-square", "--side", str(SIDE_M), "--alt", str(ALT_M), "--speed", str(SPEED_MPS)]
@@ -68,24 +81,24 @@ def tlog_contents(path: Path) -> tuple[set[str], set[int]]:
 
 @pytest.fixture(scope="module")
 def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int, Path]]:
-    """One square flight per controller, each on a fresh stack with seed 0."""
+    """One square flight per registered controller, each on a fresh stack with seed 0."""
     root = tmp_path_factory.mktemp("e2e")
 
-    async def both() -> dict[str, tuple[int, Path]]:
+    async def every() -> dict[str, tuple[int, Path]]:
         results = {}
-        for controller in ("mpc", "pid"):
+        for controller in controller_names():
             async with Stack(root / f"stack-{controller}", controller=controller, seed=0) as stack:
                 out = root / controller
                 status = await stack.run_gcs(fly_square_args(out, controller, "--seed", "0"))
                 results[controller] = (status, out)
         return results
 
-    flown = asyncio.run(both())
+    flown = asyncio.run(every())
     assert leftover_processes(root) == []
     return flown
 
 
-@pytest.mark.parametrize("controller", ["mpc", "pid"])
+@pytest.mark.parametrize("controller", controller_names())
 def test_fly_square_completes_lands_and_writes_every_file(
     flights: dict[str, tuple[int, Path]], controller: str
 ) -> None:
@@ -106,7 +119,7 @@ def test_fly_square_completes_lands_and_writes_every_file(
     assert summary["realtime_factor"] > 1.0
 
 
-@pytest.mark.parametrize("controller", ["mpc", "pid"])
+@pytest.mark.parametrize("controller", controller_names())
 def test_fly_square_meets_the_tracking_and_takeoff_targets(
     flights: dict[str, tuple[int, Path]], controller: str
 ) -> None:
@@ -121,11 +134,12 @@ def test_fly_square_meets_the_tracking_and_takeoff_targets(
     assert m["alt_legs_rmse_m"] < 0.5 and m["ekf_pos_rmse_m"] < 1.0 and m["ekf_att_rmse_deg"] < 5.0
 
 
-@pytest.mark.parametrize("controller", ["mpc", "pid"])
-def test_the_mpc_never_failed_nor_fell_back_to_the_pid(
+@pytest.mark.parametrize("controller", controllers_with_a_solver())
+def test_a_controller_with_a_solver_never_failed_nor_fell_back(
     flights: dict[str, tuple[int, Path]], controller: str
 ) -> None:
-    # the autopilot's NAMED_VALUE_INT MPC_FAIL / MPC_FALLBK, as the ground station last heard them
+    # the autopilot's NAMED_VALUE_INT MPC_FAIL / MPC_FALLBK (totals over the controllers; only this
+    # one flew), as the ground station last heard them: heard, and zero
     m = json.loads((flights[controller][1] / "summary.json").read_text())["metrics"]
     assert (m["mpc_solve_failures"], m["mpc_fallbacks"]) == (0, 0)
 
@@ -154,12 +168,15 @@ def test_the_same_seed_flies_the_same_flight(flights: dict[str, tuple[int, Path]
     assert {k: second["metrics"][k] for k in flown} == pytest.approx(flown, rel=1e-9, abs=1e-12)
 
 
-def test_report_compares_the_two_flights(flights: dict[str, tuple[int, Path]], tmp_path: Path) -> None:
+def test_report_compares_every_flight(flights: dict[str, tuple[int, Path]], tmp_path: Path) -> None:
     from gcs.cli import main
 
-    assert main(["report", str(flights["mpc"][1]), str(flights["pid"][1]), "--out", str(tmp_path)]) == 0
+    names = controller_names()
+    assert main(["report", *(str(flights[c][1]) for c in names), "--out", str(tmp_path)]) == 0
     text = (tmp_path / "report.md").read_text()
-    assert "| metric | MPC | PID |" in text and "needs an MPC and a PID run" not in text
+    assert f"| metric | {' | '.join(label_of(c) for c in names)} |" in text
+    cross_track = next(line for line in text.splitlines() if "lower steady-state cross-track" in line)
+    assert "of PID)" in cross_track and "no data" not in cross_track
 
 
 def test_client_library_against_the_autopilot(tmp_path: Path) -> None:
@@ -183,7 +200,9 @@ def test_client_library_against_the_autopilot(tmp_path: Path) -> None:
             names = {p.name for p in await vehicle.params.list_all()}
             assert {"CTRL_TYPE", "NAV_ACC_RAD"} <= names
             assert (await vehicle.params.set("CTRL_TYPE", 0)).value == 0
-            with pytest.raises(ParamError, match=r"kept 0, refused 7 \(CTRL_TYPE: 7 out of range \[0, 1\]"):
+            top = len(CONTROLLERS) - 1
+            refused = rf"kept 0, refused 7 \(CTRL_TYPE: 7 out of range \[0, {top}\]"
+            with pytest.raises(ParamError, match=refused):
                 await vehicle.params.set("CTRL_TYPE", 7)
             with pytest.raises(ParamError, match="the vehicle: unknown parameter NO_SUCH"):  # at once
                 await vehicle.params.get("NO_SUCH")

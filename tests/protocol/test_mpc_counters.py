@@ -1,6 +1,7 @@
-"""The MPC's health counters on the wire: NAMED_VALUE_INT ``MPC_FAIL`` / ``MPC_FALLBK`` from the real
+"""The solvers' health counters on the wire: NAMED_VALUE_INT ``MPC_FAIL`` / ``MPC_FALLBK`` from the real
 autopilot wiring (:class:`autopilot.app.Autopilot`, frames fed as the HIL link feeds them) to a pymavlink
-ground station over loopback UDP, at 1 Hz of simulated time and under SET_MESSAGE_INTERVAL.
+ground station over loopback UDP, at 1 Hz of simulated time and under SET_MESSAGE_INTERVAL; they are
+the totals the flight core's record holds.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from contextlib import asynccontextmanager
 import numpy as np
 
 from autopilot.app import Autopilot
-from autopilot.control import MpcPositionController
+from autopilot.control.registry import FlightController
 from autopilot.services.links import LinkSet
 from autopilot.topics import EstimatedState, ImuSample, ReferenceHorizon
 from flightkit.addresses import LinkAddress
@@ -61,14 +62,14 @@ def _counters(gcs: GroundStation, since: int) -> list[tuple[str, int, int]]:
     return [(m.name, m.value, m.time_boot_ms) for m in gcs.log[since:] if m.get_type() == "NAMED_VALUE_INT"]
 
 
-def _step(mpc: MpcPositionController, time_us: int, pos_ned_m: np.ndarray, target_ned_m: np.ndarray) -> None:
-    """One MPC step from ``pos_ned_m`` towards a held ``target_ned_m``."""
-    rows = mpc.n + 1
+def _step(ctl: FlightController, time_us: int, pos_ned_m: np.ndarray, target_ned_m: np.ndarray) -> None:
+    """One position step of ``ctl`` from ``pos_ned_m`` towards a held ``target_ned_m``."""
+    rows = ctl.reference.n + 1
     ref = ReferenceHorizon(
-        time_us, mpc.dt_s, np.tile(target_ned_m, (rows, 1)), np.zeros((rows, 3)), np.zeros((rows, 3)),
-        np.zeros(rows),
+        time_us, ctl.reference.dt_s, np.tile(target_ned_m, (rows, 1)), np.zeros((rows, 3)),
+        np.zeros((rows, 3)), np.zeros(rows),
     )
-    mpc.update(EstimatedState(time_us=time_us, pos_ned_m=pos_ned_m, valid=True), ref)
+    ctl.position.update(EstimatedState(time_us=time_us, pos_ned_m=pos_ned_m, valid=True), ref)
 
 
 def test_counters_stream_at_1_hz_and_keep_their_totals_across_controller_rebuilds() -> None:
@@ -88,8 +89,9 @@ def test_counters_stream_at_1_hz_and_keep_their_totals_across_controller_rebuild
             # fail, a non-finite estimate is refused (a fallback without a solve), and the MPC is
             # rebuilt once more
             app.params.set("LMPC_MAX_ITER", 10)
-            _step(app.core.mpc, frames.time_us, HOVER_NED_M.copy(), HOVER_NED_M + [5.0, 0.0, 0.0])
-            _step(app.core.mpc, frames.time_us + 20_000, np.array([0.0, 0.0, np.inf]), HOVER_NED_M)
+            mpc = app.core.controller("mpc")
+            _step(mpc, frames.time_us, HOVER_NED_M.copy(), HOVER_NED_M + [5.0, 0.0, 0.0])
+            _step(mpc, frames.time_us + 20_000, np.array([0.0, 0.0, np.inf]), HOVER_NED_M)
             app.params.set("LMPC_MAX_ITER", 400)
             since = len(gcs.log)
             await frames.run(2.0)
@@ -97,7 +99,8 @@ def test_counters_stream_at_1_hz_and_keep_their_totals_across_controller_rebuild
             assert [(name, value) for name, value, _ in _counters(gcs, since)] == [
                 ("MPC_FAIL", 1), ("MPC_FALLBK", 2)
             ] * 2
-            assert (app.core.mpc.solve_failures, app.core.mpc.fallbacks) == (1, 2)  # carried over
+            totals = app.core.record.diagnostics_of("mpc")  # carried over the rebuild
+            assert totals.solver is not None and (totals.solver.failures, totals.fallbacks) == (1, 2)
 
     run(scenario)
 

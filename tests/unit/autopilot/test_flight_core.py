@@ -84,3 +84,45 @@ def test_a_non_finite_imu_sample_never_reaches_the_motors(aligned_core: FlightCo
     t = 2550 * FRAME_US
     commands, armed = core.on_imu_frame(ImuSample(t, np.full(3, np.nan), np.full(3, np.nan)), None, None)
     assert armed and all(math.isfinite(c) for c in commands)
+
+
+def test_the_estimate_is_published_with_its_validity_and_reset_counters(aligned_core: FlightCore) -> None:
+    estimate = aligned_core.record.estimate
+    assert estimate.xy_valid and estimate.z_valid and estimate.v_xy_valid and estimate.v_z_valid
+    assert estimate.heading_valid and estimate.imu_ok
+    # the first GPS fix after the alignment set position and velocity: one reset each
+    assert (estimate.xy_reset_counter, estimate.v_xy_reset_counter) == (1, 1)
+    # WHEN the GPS falls silent for longer than EKF_NOAID_TOUT THEN position and velocity are invalid
+    t0 = 2500 * FRAME_US
+    for k in range(round(_defaults()["EKF_NOAID_TOUT"] * 250) + 50):
+        imu = ImuSample(t0 + k * FRAME_US, np.array([0.0, 0.0, -GRAVITY_MPS2]), np.zeros(3))
+        aligned_core.on_imu_frame(imu, None, None)
+    estimate = aligned_core.record.estimate
+    assert not (estimate.xy_valid or estimate.z_valid or estimate.v_xy_valid or estimate.v_z_valid)
+    assert not aligned_core.record.health.gps_fix_ok
+
+
+def test_the_flying_controller_reads_its_own_reference_and_reports_its_diagnostics(
+    aligned_core: FlightCore,
+) -> None:
+    # GIVEN the MPC (the default) flying a takeoff
+    core = aligned_core
+    assert core.commander.arm().accepted and core.commander.takeoff(5.0).accepted
+    _run_at_rest(core, 2500 * FRAME_US, 250)
+    record = core.record
+    mpc = record.diagnostics_of("mpc")
+    # THEN it read its own horizon (N + 1 rows at its step), solved every 50 Hz step and never fell back
+    assert record.controller == "mpc" and record.reference is not None
+    assert (len(record.reference.pos_ned_m), record.reference.dt_s) == (21, 0.05)
+    assert mpc.solver is not None and mpc.solver.solves > 0 and mpc.solver.failures == 0
+    assert (mpc.fallbacks, mpc.fallback_active) == (0, False)
+    # WHEN CTRL_TYPE selects the PID in flight THEN it flies on one row of reference, and the MPC's
+    # totals stay as they were
+    values = _defaults() | {"CTRL_TYPE": 0}
+    core.apply_parameters(values, "CTRL_TYPE")
+    _run_at_rest(core, 2750 * FRAME_US, 25)
+    record = core.record
+    assert record.controller == "pid" and len(record.reference.pos_ned_m) == 1
+    assert record.diagnostics_of("mpc").solver.solves == mpc.solver.solves
+    assert record.diagnostics_of("pid").solver is None
+    assert all(0.0 <= c <= 1.0 for c in record.motors) and record.torque_sp is not None

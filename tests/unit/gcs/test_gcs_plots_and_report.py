@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from flightkit.controllers import controller_info
 from gcs.cli import main
 from gcs.csvlog import COLUMNS, TEXT_COLUMNS, FlightLog, read_flight_csv
 from gcs.metrics import METRICS, flight_metrics
-from gcs.plots import FIGURES, Run, write_figures
+from gcs.plots import FIGURES, OTHER_COLORS, Run, color_of, write_figures
 from gcs.report import load_runs, markdown
 from gcs.summary import read_summary, write_summary
 from tests.unit.gcs.gcs_synthetic import write_run
@@ -63,9 +64,29 @@ def test_report_compares_mpc_with_pid_and_with_the_papers_claims(
         assert (tmp_path / "report" / name).read_bytes().startswith(PNG_SIGNATURE)
 
 
-def test_one_controller_alone_cannot_settle_the_comparison(runs: tuple[Path, Path]) -> None:
-    records = load_runs([runs[0]])
-    assert "needs an MPC and a PID run" in markdown(records, [])
+def test_one_controller_alone_has_no_comparison_claims(runs: tuple[Path, Path]) -> None:
+    text = markdown(load_runs([runs[0]]), [])
+    assert "lower steady-state" not in text
+    assert "(The comparison claims need a PID run and another.)" in text
+
+
+def test_any_mix_of_controllers_gets_a_column_each_and_a_verdict_against_the_pid(
+    runs: tuple[Path, Path], tmp_path: Path
+) -> None:
+    # GIVEN runs of three controllers, one of them not known to this version (a newer autopilot's)
+    other = Path(shutil.copytree(runs[0], tmp_path / "other"))
+    summary = read_summary(other / "summary.json")
+    summary["controller"] = "newctl"
+    write_summary(other / "summary.json", summary)
+    # WHEN the report is made THEN each run has its column, and each non-PID run its verdict
+    records = load_runs([runs[0], runs[1], other])
+    text = markdown(records, [])
+    assert "| metric | MPC | PID | NEWCTL |" in text
+    cross_track = next(line for line in text.splitlines() if "lower steady-state cross-track" in line)
+    assert cross_track.endswith("| MPC: holds (20% of PID); NEWCTL: holds (20% of PID) |")
+    # and the plots colour the registered controllers by the registry, the other from the cycle
+    colors = [color_of(k, r.run) for k, r in enumerate(records)]
+    assert colors == [controller_info("mpc").color, controller_info("pid").color, OTHER_COLORS[2]]
 
 
 def test_duplicate_controllers_are_told_apart_by_folder(runs: tuple[Path, Path]) -> None:

@@ -10,10 +10,13 @@ import pytest
 
 from autopilot.navigation.config import CONFIG_CLASSES, NavigationConfig
 from autopilot.paramspec import config_from_values, specs_of
+from flightkit.controllers import CONTROLLERS
 from flightkit.frames import ned_to_geodetic
 
 from .conftest import HOME, IdealVehicle
 
+CONTRACT_CTRL_TYPES = {"pid": 0, "mpc": 1, "lqr": 2, "mpc-att": 3}
+"""CTRL_TYPE's values as shared/CONTRACT.md fixes them."""
 OTHER_MODULES = [
     "MPC_XY_P",
     "MPC_XY_VEL_*",
@@ -33,7 +36,9 @@ def all_specs():
 def test_contract_fixed_parameters() -> None:
     specs = {s.name: s for s in all_specs()}
     ctrl = specs["CTRL_TYPE"]
-    assert (ctrl.param_type, ctrl.default, ctrl.min_value, ctrl.max_value) == ("INT32", 1, 0, 1)
+    assert (ctrl.param_type, ctrl.default, ctrl.min_value) == ("INT32", 1, 0)
+    assert ctrl.max_value == len(CONTROLLERS) - 1 >= 1  # every registered controller, PID and MPC at least
+    assert {c.name: c.ctrl_type for c in CONTROLLERS}.items() <= CONTRACT_CTRL_TYPES.items()
     acc = specs["NAV_ACC_RAD"]
     assert (acc.param_type, acc.default, acc.unit) == ("REAL32", 0.5, "m")
     assert specs["MPC_XY_CRUISE"].default == 2.0 and specs["COM_DISARM_LAND"].unit == "s"
