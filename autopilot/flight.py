@@ -8,7 +8,9 @@ back. Per 250 Hz IMU frame:
    controller reads, and its position controller (an attitude + thrust setpoint);
 3. the inner loop: the controller's vehicle level (the PID cascade attitude P → rate PID, or one that
    replaces it) → control allocation (the inverse of eq 10) → four motor commands;
-4. the frame's :class:`autopilot.records.FlightRecord` is published as :attr:`FlightCore.record`.
+4. the frame's outputs are published as :attr:`FlightCore.record`, a frozen
+   :class:`autopilot.records.FlightRecord` (made at its first read after the frame, so frames nobody
+   reads cost nothing; it holds that frame's values whenever it is read).
 
 The controller is the registered one (:mod:`flightkit.controllers`, built by
 :mod:`autopilot.control.registry`) that ``CTRL_TYPE`` selects. Inputs are set, not pulled: the app
@@ -24,8 +26,10 @@ from __future__ import annotations
 import dataclasses
 import logging
 from collections.abc import Callable, Mapping
+from typing import NamedTuple
 
 from autopilot.control.inner_loop import Motors
+from autopilot.control.interface import ControllerDiagnostics
 from autopilot.control.pid_position import POSITION_RATE_HZ
 from autopilot.control.registry import CONTROL_CONFIGS, FlightController, build_controllers, build_inner_loop
 from autopilot.estimation.config import EkfConfig
@@ -60,6 +64,18 @@ _NAVIGATION_PARAMS = {spec.name for cls in (NavigationConfig, LandDetectorConfig
 _MOTORS_OFF: Motors = (0.0, 0.0, 0.0, 0.0)
 
 
+class _FrameEnd(NamedTuple):
+    """What a frame's record takes from parts that may change between frames (commands, GPS fixes,
+    parameter changes arrive between them)."""
+
+    time_us: int
+    health: VehicleHealth
+    gps: GpsSample | None
+    armed: bool
+    controller: str
+    diagnostics: tuple[ControllerDiagnostics, ...]
+
+
 class FlightCore:
     """Estimation, navigation and control of one vehicle (the app's ``hil.FrameHandler`` runs its frames)."""
 
@@ -84,8 +100,8 @@ class FlightCore:
         self._position_schedule = RateSchedule(POSITION_RATE_HZ)
         self._flying = False
         self._build_controllers(values)
-        self.record: FlightRecord = self._publish(0, self._state, self._health(self._state))
-        """The newest frame's outputs (before the first frame: the initial state)."""
+        self._frame = self._frame_end(0, self._health(self._state))
+        self._record: FlightRecord | None = None
 
     # -- inputs -------------------------------------------------------------------------------------
 
@@ -102,6 +118,7 @@ class FlightCore:
             self._build_controllers(values)
             for name, controller in self._controllers.items():  # the counts are totals since start
                 controller.carry_counts(previous[name])
+            self._refresh_diagnostics()
         elif changed in _NAVIGATION_PARAMS:
             previous_active = self._active
             self.commander.update_config(
@@ -122,6 +139,16 @@ class FlightCore:
         one directly; its counts reach :attr:`record` at the next frame."""
         return self._controllers[name]
 
+    # -- outputs ------------------------------------------------------------------------------------
+
+    @property
+    def record(self) -> FlightRecord:
+        """The newest frame's outputs (before the first frame: the initial state)."""
+        record = self._record
+        if record is None:
+            record = self._record = self._publish()
+        return record
+
     # -- configuration ------------------------------------------------------------------------------
 
     def _build_controllers(self, values: Mapping[str, float]) -> None:
@@ -130,11 +157,16 @@ class FlightCore:
         self._controllers = build_controllers(values, self._airframe, self._inner.cascade)
         self._by_type = tuple(self._controllers.values())  # CTRL_TYPE order: index = value
         self._take_over(self._active, position=True, vehicle=True)
+        self._refresh_diagnostics()
 
     @property
     def _active(self) -> FlightController:
         """The registered controller ``CTRL_TYPE`` selects."""
         return self._by_type[self.commander.config.controller_type]
+
+    def _refresh_diagnostics(self) -> None:
+        """Collect the controllers' diagnostics (after a step that may have changed them)."""
+        self._diagnostics = tuple(c.diagnostics() for c in self._by_type)
 
     def _take_over(self, controller: FlightController, position: bool, vehicle: bool) -> None:
         """Reset ``controller``'s levels to continue from the commands flown (from scratch if not flying)."""
@@ -170,10 +202,14 @@ class FlightCore:
         elif not self._flying or self._attitude_sp is None:
             self._motors = self._idle_motors
         else:
-            out = self._inner.update(state, self._attitude_sp, commander.ground_contact, self._active.vehicle)
+            vehicle = self._active.vehicle
+            out = self._inner.update(state, self._attitude_sp, commander.ground_contact, vehicle)
             self._torque_sp = out.torque_sp
             self._motors = out.motors
-        self.record = self._publish(t_us, state, health)
+            if vehicle is not self._inner.cascade:  # a vehicle-level controller of its own: its counts
+                self._refresh_diagnostics()
+        self._frame = self._frame_end(t_us, health)
+        self._record = None  # this frame's record is made when first read
         return self._motors, commander.armed
 
     def _health(self, state: EstimatedState) -> VehicleHealth:
@@ -207,26 +243,35 @@ class FlightCore:
                 setpoint = dataclasses.replace(setpoint, quat_wxyz=quat_from_euler(0.0, 0.0, yaw_rad))
             self._attitude_sp = setpoint
             self._thrust_frac = setpoint.thrust_n / self._airframe.max_thrust_n
+            self._refresh_diagnostics()
         else:
             self._attitude_sp = None
             self._thrust_frac = 0.0
             self._torque_sp = None
 
-    def _publish(self, t_us: int, state: EstimatedState, health: VehicleHealth) -> FlightRecord:
+    def _frame_end(self, t_us: int, health: VehicleHealth) -> _FrameEnd:
+        return _FrameEnd(
+            t_us, health, self._last_gps, self.commander.armed, self._active.name, self._diagnostics
+        )
+
+    def _publish(self) -> FlightRecord:
+        """The record of the last frame: :attr:`_frame`, and the estimator, setpoints and motors, which
+        change only in frames."""
+        frame = self._frame
         torque = self._torque_sp
         rates = None if torque is None else torque.rates_frd_rps
         return FlightRecord(
-            time_us=t_us,
-            armed=self.commander.armed,
-            estimate=EstimateRecord.of(state, self._ekf.health),
-            health=health,
-            gps=self._last_gps,
+            time_us=frame.time_us,
+            armed=frame.armed,
+            estimate=EstimateRecord(self._state, self._ekf.validity()),
+            health=frame.health,
+            gps=frame.gps,
             reference=self._reference,
             attitude_sp=self._attitude_sp,
             thrust_frac=self._thrust_frac,
             rate_sp=None if rates is None else RateThrustSetpoint(torque.time_us, rates, torque.thrust_n),
             torque_sp=torque,
             motors=self._motors,
-            controller=self._active.name,
-            diagnostics=tuple(c.diagnostics() for c in self._by_type),
+            controller=frame.controller,
+            diagnostics=frame.diagnostics,
         )

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from autopilot.control.inner_loop import Motors
 from autopilot.control.interface import ControllerDiagnostics
-from autopilot.estimation.health import EkfHealth
+from autopilot.estimation.health import EkfValidity
 from autopilot.navigation.arming import VehicleHealth
 from autopilot.topics import (
     AttitudeThrustSetpoint,
@@ -26,34 +26,61 @@ from autopilot.topics import (
 
 @dataclass(frozen=True)
 class EstimateRecord:
-    """The published estimate with its validity (PX4 ``vehicle_local_position``'s flags and counters).
+    """The published estimate with its validity, read as PX4's ``vehicle_local_position`` flags.
 
     The EKF validates position and velocity each as one 3-D quantity (GPS position, GPS velocity fused
     within ``EKF_NOAID_TOUT``), so ``z_valid`` equals ``xy_valid``, ``v_z_valid`` equals ``v_xy_valid``,
-    and a reset moves all three axes (the counters count the same resets). It never resets its heading
-    after the alignment, so there is no heading reset counter.
+    and a reset moves all three axes (the xy and z counters count the same resets). It never resets
+    its heading after the alignment, so there is no heading reset counter.
     """
 
     state: EstimatedState
-    xy_valid: bool  # horizontal position usable for control
-    z_valid: bool  # vertical position usable for control
-    v_xy_valid: bool  # horizontal velocity usable for control
-    v_z_valid: bool  # vertical velocity usable for control
-    heading_valid: bool  # attitude valid and the magnetometer heading neither timed out nor failing
-    xy_reset_counter: int  # position resets to a GPS fix (the first fix included)
-    z_reset_counter: int
-    v_xy_reset_counter: int  # velocity resets to a GPS fix (the first fix included)
-    v_z_reset_counter: int
-    imu_ok: bool  # IMU samples arrive (not timed out)
+    validity: EkfValidity
 
-    @classmethod
-    def of(cls, state: EstimatedState, ekf: EkfHealth) -> EstimateRecord:
-        """The record of ``state`` with the validity in ``ekf`` (the same instant's health)."""
-        heading_ok = ekf.attitude_valid and not (ekf.mag.timed_out or ekf.mag.failing)
-        return cls(
-            state, ekf.position_valid, ekf.position_valid, ekf.velocity_valid, ekf.velocity_valid,
-            heading_ok, ekf.pos_resets, ekf.pos_resets, ekf.vel_resets, ekf.vel_resets, not ekf.imu_timed_out,
-        )
+    @property
+    def xy_valid(self) -> bool:
+        """Horizontal position usable for control."""
+        return self.validity.position_valid
+
+    @property
+    def z_valid(self) -> bool:
+        """Vertical position usable for control."""
+        return self.validity.position_valid
+
+    @property
+    def v_xy_valid(self) -> bool:
+        """Horizontal velocity usable for control."""
+        return self.validity.velocity_valid
+
+    @property
+    def v_z_valid(self) -> bool:
+        """Vertical velocity usable for control."""
+        return self.validity.velocity_valid
+
+    @property
+    def heading_valid(self) -> bool:
+        """Attitude valid and the magnetometer heading neither timed out nor failing."""
+        return self.validity.heading_valid
+
+    @property
+    def xy_reset_counter(self) -> int:
+        """Position resets to a GPS fix (the first fix included)."""
+        return self.validity.pos_resets
+
+    @property
+    def z_reset_counter(self) -> int:
+        """The same resets as :attr:`xy_reset_counter`."""
+        return self.validity.pos_resets
+
+    @property
+    def v_xy_reset_counter(self) -> int:
+        """Velocity resets to a GPS fix (the first fix included)."""
+        return self.validity.vel_resets
+
+    @property
+    def v_z_reset_counter(self) -> int:
+        """The same resets as :attr:`v_xy_reset_counter`."""
+        return self.validity.vel_resets
 
 
 @dataclass(frozen=True)

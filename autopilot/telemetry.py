@@ -83,7 +83,7 @@ class Telemetry:
         record = self._record
         health = record.health
         healthy = 0
-        if record.estimate.imu_ok:
+        if record.estimate.validity.imu_ok:
             healthy |= M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
         if health.sensors_present:
             healthy |= M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE

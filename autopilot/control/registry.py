@@ -62,6 +62,7 @@ class FlightController:
         self.reference = parts.reference
         self.solver = parts.solver
         self._carried = (0, 0, 0)  # solves, failures, fallbacks of the instances it replaced
+        self._no_solver = ControllerDiagnostics(name, None, 0, False)
 
     def carry_counts(self, previous: FlightController) -> None:
         """Continue the totals of ``previous`` (the instance a parameter change rebuilt this one from)."""
@@ -73,7 +74,7 @@ class FlightController:
         """Its counts since the autopilot started and its last solve."""
         solver = self.solver
         if solver is None:
-            return ControllerDiagnostics(self.name, None, 0, False)
+            return self._no_solver
         solves, failures, fallbacks = self._carried
         stats = solver.solver_stats()
         if solves or failures:

@@ -36,7 +36,13 @@ from autopilot.estimation.errorstate import (
     NominalState,
     process_noise,
 )
-from autopilot.estimation.health import USEC_PER_S, EkfHealth, SensorChannel, innovation_test_ratio
+from autopilot.estimation.health import (
+    USEC_PER_S,
+    EkfHealth,
+    EkfValidity,
+    SensorChannel,
+    innovation_test_ratio,
+)
 from autopilot.estimation.measurements import heading_innovation, heading_jacobian
 from autopilot.estimation.output_predictor import OutputPredictor
 from autopilot.topics import BaroSample, EstimatedState, GpsSample, ImuSample, MagSample
@@ -124,6 +130,7 @@ class NavigationEkf:
         self._imu_gaps = 0
         self._pos_resets = 0
         self._vel_resets = 0
+        self._validity_now: tuple[EkfValidity, tuple[bool | int, ...]] | None = None  # (snapshot, its fields)
 
         self._gps_var = np.array(
             [cfg.gps_pos_noise_m**2] * 2 + [cfg.gps_alt_noise_m**2] + [cfg.gps_vel_noise_mps**2] * 3
@@ -367,6 +374,20 @@ class NavigationEkf:
             vel_resets=self._vel_resets,
             healthy=healthy,
         )
+
+    def validity(self) -> EkfValidity:
+        """Validity flags and reset counters now; cheap enough for every frame (the same object while
+        nothing changes)."""
+        cfg = self.config
+        imu_timed_out, attitude_valid, position_valid, velocity_valid, _ = self._validity()
+        mag_ok = self._mag.ok(self._now_us, cfg.sensor_timeout_s * USEC_PER_S, cfg.fail_time_s * USEC_PER_S)
+        fields = (
+            attitude_valid, position_valid, velocity_valid, attitude_valid and mag_ok, not imu_timed_out,
+            self._pos_resets, self._vel_resets,
+        )
+        if self._validity_now is None or self._validity_now[1] != fields:
+            self._validity_now = (EkfValidity(*fields), fields)  # type: ignore[arg-type]
+        return self._validity_now[0]
 
     def _validity(self) -> tuple[bool, bool, bool, bool, bool]:
         """(imu_timed_out, attitude_valid, position_valid, velocity_valid, healthy) now, as in

@@ -94,6 +94,20 @@ class SensorChannel:
 
 
 @dataclass(frozen=True)
+class EkfValidity:
+    """What the estimate may be used for now, and how often it jumped (the per-frame part of
+    :class:`EkfHealth`)."""
+
+    attitude_valid: bool  # aligned, IMU fresh, state finite
+    position_valid: bool  # attitude valid and GPS position fused within EKF_NOAID_TOUT
+    velocity_valid: bool  # attitude valid and GPS velocity fused within EKF_NOAID_TOUT
+    heading_valid: bool  # attitude valid and the magnetometer heading neither timed out nor failing
+    imu_ok: bool  # IMU samples arrive (not timed out)
+    pos_resets: int  # position reset to GPS (the first fix included)
+    vel_resets: int
+
+
+@dataclass(frozen=True)
 class EkfHealth:
     """What arming checks and failsafes read (PX4: estimator_status flags and test ratios)."""
 

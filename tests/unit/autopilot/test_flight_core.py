@@ -89,7 +89,7 @@ def test_a_non_finite_imu_sample_never_reaches_the_motors(aligned_core: FlightCo
 def test_the_estimate_is_published_with_its_validity_and_reset_counters(aligned_core: FlightCore) -> None:
     estimate = aligned_core.record.estimate
     assert estimate.xy_valid and estimate.z_valid and estimate.v_xy_valid and estimate.v_z_valid
-    assert estimate.heading_valid and estimate.imu_ok
+    assert estimate.heading_valid and estimate.validity.imu_ok
     # the first GPS fix after the alignment set position and velocity: one reset each
     assert (estimate.xy_reset_counter, estimate.v_xy_reset_counter) == (1, 1)
     # WHEN the GPS falls silent for longer than EKF_NOAID_TOUT THEN position and velocity are invalid
