@@ -114,11 +114,7 @@ class FlightCore:
     def apply_parameters(self, values: Mapping[str, float], changed: str) -> None:
         """Take a parameter change into use (EKF settings apply at the next start)."""
         if changed in _CONTROL_PARAMS:
-            previous = self._controllers
-            self._build_controllers(values)
-            for name, controller in self._controllers.items():  # the counts are totals since start
-                controller.carry_counts(previous[name])
-            self._refresh_diagnostics()
+            self._build_controllers(values, previous=self._controllers)
         elif changed in _NAVIGATION_PARAMS:
             previous_active = self._active
             self.commander.update_config(
@@ -151,11 +147,19 @@ class FlightCore:
 
     # -- configuration ------------------------------------------------------------------------------
 
-    def _build_controllers(self, values: Mapping[str, float]) -> None:
+    def _build_controllers(
+        self, values: Mapping[str, float], previous: Mapping[str, FlightController] | None = None
+    ) -> None:
+        """Build the inner loop and every registered controller; the flying one takes over bumplessly,
+        and each continues the counts of its ``previous`` instance (totals since start)."""
         self._inner = build_inner_loop(values, self._airframe)
-        self._idle_motors: Motors = (self._inner.allocator.config.cmd_min,) * 4  # type: ignore[assignment]
+        idle = self._inner.allocator.config.cmd_min
+        self._idle_motors: Motors = (idle, idle, idle, idle)
         self._controllers = build_controllers(values, self._airframe, self._inner.cascade)
         self._by_type = tuple(self._controllers.values())  # CTRL_TYPE order: index = value
+        if previous is not None:
+            for name, controller in self._controllers.items():
+                controller.carry_counts(previous[name])
         self._take_over(self._active, position=True, vehicle=True)
         self._refresh_diagnostics()
 

@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 from flightkit.addresses import LinkAddress, parse_link
+from flightkit.controllers import COMPARISON, DEFAULT_CONTROLLER, controller_names
 from flightkit.transport import MavlinkUdp, mavlink
 from launcher.ports import free_udp_ports
 from launcher.process import Component
@@ -461,17 +462,25 @@ def _print_tables(result: dict[str, Any]) -> None:
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--controllers", default="mpc,pid", help="comma-separated flights to fly")
+    p.add_argument(
+        "--controllers", default=",".join(COMPARISON),
+        help=f"comma-separated flights to fly, of: {', '.join(controller_names())}",
+    )
     p.add_argument("--repeat", type=int, default=1, help="flights per controller (the median is judged)")
     p.add_argument("--rates", default="250/1000,200/1000,250/500",
                    help="IMU/physics Hz pairs for the no-GCS measurement ('' skips it)")
-    p.add_argument("--no-gcs-controller", default="mpc", help="controller of the no-GCS hover")
+    p.add_argument("--no-gcs-controller", default=DEFAULT_CONTROLLER, choices=controller_names(),
+                   help="controller of the no-GCS hover")
     p.add_argument("--window-s", type=float, default=4.0, help="wall seconds per no-GCS window")
     p.add_argument("--handover-frames", type=int, default=2000, help="frames per hand-over run (0 skips)")
     p.add_argument("--profile-s", type=float, default=0.0, help="py-spy seconds of an extra MPC flight")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=OUT_PATH)
-    return p.parse_args(argv)
+    opts = p.parse_args(argv)
+    unknown = [c for c in opts.controllers.split(",") if c and c not in controller_names()]
+    if unknown:
+        p.error(f"--controllers: unknown {', '.join(unknown)} (known: {', '.join(controller_names())})")
+    return opts
 
 
 async def run(opts: argparse.Namespace, work_dir: Path) -> dict[str, Any]:
