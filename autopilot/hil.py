@@ -20,16 +20,13 @@ from typing import Protocol
 
 import numpy as np
 
+from autopilot.hil_samples import gps_position, gps_sample, sensor_frame
 from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
 from flightkit.addresses import LinkAddress
-from flightkit.frames import geodetic_to_ned
 from flightkit.transport import MavlinkUdp, mavlink
 
 log = logging.getLogger("autopilot.hil")
 
-_ACCEL_GYRO_BITS = 0x3F
-_MAG_BITS = 0x1C0
-_PRESSURE_ALT_BIT = 0x800
 _LOCKSTEP_FLAG = 1
 _UNUSED_CONTROLS = (0.0,) * 12  # HIL_ACTUATOR_CONTROLS channels 5-16
 PLANT_SILENT_S = 5  # wall seconds without a frame before the autopilot says it is waiting for the plant
@@ -135,7 +132,7 @@ class HilLink:
             self.on_truth(msg)
 
     def _on_gps(self, msg: mavlink.MAVLink_hil_gps_message) -> None:
-        lat_deg, lon_deg, alt_m = msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3
+        lat_deg, lon_deg, alt_m = gps_position(msg)
         if self.origin is None:
             if msg.fix_type < 3:
                 return
@@ -147,17 +144,7 @@ class HilLink:
                      *dataclasses.astuple(self.origin), ORIGIN_FIXES)
             self.on_origin(self.origin)
         o = self.origin
-        self.handler.on_gps(
-            GpsSample(
-                time_us=msg.time_usec,
-                pos_ned_m=geodetic_to_ned(lat_deg, lon_deg, alt_m, o.lat_deg, o.lon_deg, o.alt_m),
-                vel_ned_mps=np.array([msg.vn, msg.ve, msg.vd]) * 0.01,
-                eph_m=msg.eph * 0.01,
-                epv_m=msg.epv * 0.01,
-                fix_type=msg.fix_type,
-                satellites=msg.satellites_visible,
-            )
-        )
+        self.handler.on_gps(gps_sample(msg, o.lat_deg, o.lon_deg, o.alt_m))
 
     def _on_sensor(self, msg: mavlink.MAVLink_hil_sensor_message, link: MavlinkUdp) -> None:
         t_us = msg.time_usec
@@ -168,15 +155,10 @@ class HilLink:
         if t_us < self._last_frame_us:
             log.warning("plant time went back from %d to %d us; following it", self._last_frame_us, t_us)
         self._last_frame_us = t_us
-        updated = msg.fields_updated
-        if updated & _ACCEL_GYRO_BITS != _ACCEL_GYRO_BITS:
+        frame = sensor_frame(msg)
+        if frame is None:
             return
-        imu = ImuSample(
-            t_us, np.array([msg.xacc, msg.yacc, msg.zacc]), np.array([msg.xgyro, msg.ygyro, msg.zgyro])
-        )
-        baro = BaroSample(t_us, msg.pressure_alt) if updated & _PRESSURE_ALT_BIT else None
-        mag = MagSample(t_us, np.array([msg.xmag, msg.ymag, msg.zmag])) if updated & _MAG_BITS else None
-        motors, armed = self.handler.on_imu_frame(imu, baro, mag)
+        motors, armed = self.handler.on_imu_frame(frame.imu, frame.baro, frame.mag)
         self.frames_run += 1
         mode = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0
         self._last_answer = mavlink.MAVLink_hil_actuator_controls_message(

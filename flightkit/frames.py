@@ -22,6 +22,12 @@ GRAVITY_MPS2 = 9.80665
 EARTH_RADIUS_M = 6_378_137.0
 """WGS-84 equatorial radius (m), used by the flat-earth conversion."""
 
+Vec3 = tuple[float, float, float]
+"""A 3-vector as plain floats (the frame and unit are in the name that holds it)."""
+
+Quat = tuple[float, float, float, float]
+"""A unit quaternion (w, x, y, z) as plain floats, body FRD → NED."""
+
 
 def quat_normalize(q: np.ndarray) -> np.ndarray:
     """Return ``q`` scaled to unit norm (identity if ``q`` is zero)."""

@@ -21,13 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightkit.airframe import Airframe
-from flightkit.frames import GRAVITY_MPS2
+from flightkit.frames import GRAVITY_MPS2, Quat, Vec3
 from sitl.ground import GROUND_DOWN_M, level_keeping_yaw, pressed_down
 from sitl.mixer import Mixer
 from sitl.motors import Motors, RotorSpeeds
 from sitl.rotation import ned_to_body
 
-Vec3 = tuple[float, float, float]
 MotorCommands = tuple[float, float, float, float]
 """Normalised commands of motors 1–4, each in [0, 1]."""
 
@@ -40,7 +39,7 @@ class PlantState:
 
     pos_ned_m: Vec3 = ZERO3
     vel_ned_mps: Vec3 = ZERO3
-    quat_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)  # body FRD -> NED
+    quat_wxyz: Quat = (1.0, 0.0, 0.0, 0.0)  # body FRD -> NED
     rates_frd_rps: Vec3 = ZERO3
     rotor_speeds_radps: RotorSpeeds = (0.0, 0.0, 0.0, 0.0)
     on_ground: bool = True
@@ -106,7 +105,7 @@ class QuadrotorModel:
         wrench_end: tuple[float, float, float, float],
         h: float,
         wind: Vec3,
-    ) -> tuple[Vec3, Vec3, tuple[float, float, float, float], Vec3]:
+    ) -> tuple[Vec3, Vec3, Quat, Vec3]:
         deriv = self._derivative
         vn, ve, vd = state.vel_ned_mps
         qw, qx, qy, qz = state.quat_wxyz

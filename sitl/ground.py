@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+from flightkit.frames import Quat
+
 GROUND_DOWN_M = 0.0
 """NED down coordinate of the ground plane (m)."""
 
@@ -17,7 +19,7 @@ HARD_LANDING_SPEED_MPS = 1.0
 """A touchdown faster than this (m/s, downwards) is a hard landing."""
 
 
-def level_keeping_yaw(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float, float]:
+def level_keeping_yaw(qw: float, qx: float, qy: float, qz: float) -> Quat:
     """The level attitude (roll = pitch = 0) with the yaw of the unit quaternion ``(w, x, y, z)``."""
     yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     return (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))

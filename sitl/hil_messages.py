@@ -5,20 +5,10 @@ Each packet is encoded once and kept as bytes, so a re-sent frame is byte-identi
 
 from __future__ import annotations
 
-from flightkit.frames import GRAVITY_MPS2
+from flightkit.frames import GRAVITY_MPS2, Vec3
 from flightkit.transport import mavlink
-from sitl.dynamics import PlantState, Vec3
+from sitl.dynamics import PlantState
 from sitl.sensors.gps import GpsFix
-
-UPDATED_ACCEL = 0x007
-UPDATED_GYRO = 0x038
-UPDATED_MAG = 0x1C0
-UPDATED_BARO = (
-    mavlink.HIL_SENSOR_UPDATED_ABS_PRESSURE
-    | mavlink.HIL_SENSOR_UPDATED_PRESSURE_ALT
-    | mavlink.HIL_SENSOR_UPDATED_TEMPERATURE
-)
-"""HIL_SENSOR ``fields_updated`` bits (MAVLink HIL_SENSOR_UPDATED_FLAGS)."""
 
 _COG_UNKNOWN = 65535
 
@@ -59,7 +49,8 @@ class HilEncoder:
         baro: tuple[float, float, float],
         fields_updated: int,
     ) -> bytes:
-        """HIL_SENSOR: ``imu`` = (ax, ay, az m/s², gx, gy, gz rad/s), ``baro`` = (hPa, m, °C)."""
+        """HIL_SENSOR: ``imu`` = (ax, ay, az m/s², gx, gy, gz rad/s), ``baro`` = (hPa, m, °C);
+        ``fields_updated`` from :mod:`flightkit.hil`."""
         return self._pack(
             mavlink.MAVLink_hil_sensor_message(
                 time_us, imu[0], imu[1], imu[2], imu[3], imu[4], imu[5],

@@ -17,12 +17,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flightkit.airframe import Airframe
-from flightkit.frames import GRAVITY_MPS2, ned_to_geodetic
+from flightkit.frames import GRAVITY_MPS2, Vec3, ned_to_geodetic
+from flightkit.hil import HIL_SENSOR_ACCEL, HIL_SENSOR_BARO, HIL_SENSOR_GYRO, HIL_SENSOR_MAG
 from flightkit.simclock import USEC_PER_S, RateSchedule
 from sitl.dynamics import MotorCommands, PlantState, QuadrotorModel
 from sitl.ground import HARD_LANDING_SPEED_MPS
-from sitl.hil_messages import UPDATED_ACCEL, UPDATED_BARO, UPDATED_GYRO, UPDATED_MAG, HilEncoder
-from sitl.rotation import Vec3, ned_to_body
+from sitl.hil_messages import HilEncoder
+from sitl.rotation import ned_to_body
 from sitl.sensors.baro import BaroConfig, Barometer, isa_density_ratio
 from sitl.sensors.gps import Gps, GpsConfig
 from sitl.sensors.imu import Imu, ImuConfig
@@ -142,13 +143,13 @@ class Plant:
             imu = self.imu.sample(
                 ned_to_body(s.quat_wxyz, (accel_ned[0], accel_ned[1], accel_ned[2] - GRAVITY_MPS2)), rates_frd
             )
-        updated = UPDATED_ACCEL | UPDATED_GYRO
+        updated = HIL_SENSOR_ACCEL | HIL_SENSOR_GYRO
         if self._mag_due.due(t):
             self._mag_frd_gauss = self.mag.sample(s.quat_wxyz)
-            updated |= UPDATED_MAG
+            updated |= HIL_SENSOR_MAG
         if self._baro_due.due(t):
             self._baro = self.baro.sample(home.alt_m - s.pos_ned_m[2])
-            updated |= UPDATED_BARO
+            updated |= HIL_SENSOR_BARO
         packets.append(self.encoder.sensor(t, imu, self._mag_frd_gauss, self._baro, updated))
         return packets
 

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-Vec3 = tuple[float, float, float]
+from flightkit.frames import Quat, Vec3
 
 
-def ned_to_body(q: tuple[float, float, float, float], v_ned: Vec3) -> Vec3:
+def ned_to_body(q: Quat, v_ned: Vec3) -> Vec3:
     """``R(q)ᵀ v``: an NED vector in body FRD for the unit quaternion ``q`` (w, x, y, z; body → NED)."""
     qw, qx, qy, qz = q
     vn, ve, vd = v_ned

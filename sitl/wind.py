@@ -14,9 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flightkit.frames import Vec3
 from sitl.sensors.noise import NormalStream
-
-Vec3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)

@@ -16,8 +16,7 @@ import numpy as np
 
 from autopilot.paramspec import param
 from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, RateThrustSetpoint
-
-Quat = tuple[float, float, float, float]
+from flightkit.frames import Quat
 
 
 @dataclass

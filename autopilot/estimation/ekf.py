@@ -36,11 +36,12 @@ from autopilot.estimation.errorstate import (
     NominalState,
     process_noise,
 )
-from autopilot.estimation.health import USEC_PER_S, EkfHealth, SensorChannel, innovation_test_ratio
+from autopilot.estimation.health import EkfHealth, SensorChannel, innovation_test_ratio
 from autopilot.estimation.measurements import heading_innovation, heading_jacobian
 from autopilot.estimation.output_predictor import OutputPredictor
 from autopilot.topics import BaroSample, EstimatedState, GpsSample, ImuSample, MagSample
 from flightkit.frames import quat_to_rotmat, skew
+from flightkit.simclock import USEC_PER_S
 
 UNAIDED_POS_STD_M = 10.0
 """Position uncertainty from alignment until the first GPS fix resets it."""

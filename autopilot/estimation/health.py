@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-USEC_PER_S = 1_000_000
+from flightkit.simclock import USEC_PER_S
 
 
 def innovation_test_ratio(innovation: float, innovation_var: float, gate_sd: float) -> float:

@@ -32,10 +32,10 @@ from autopilot.navigation.land_detector import LandDetector, LandPhase
 from autopilot.navigation.mission_executor import Home, MissionExecutor, MissionState
 from autopilot.navigation.modes import FlightMode
 from autopilot.navigation.offboard import OffboardSetpoint
-from autopilot.navigation.reference import MotionLimits, ReferenceQueue, SegmentKind, Vec3
+from autopilot.navigation.reference import MotionLimits, ReferenceQueue, SegmentKind
 from autopilot.paramspec import specs_of
 from autopilot.topics import EstimatedState, MissionItem, ReferenceHorizon
-from flightkit.frames import euler_from_quat, geodetic_to_ned
+from flightkit.frames import Vec3, euler_from_quat, geodetic_to_ned
 
 _SPEED_SPEC = next(s for s in specs_of(NavigationConfig) if s.name == "MPC_XY_CRUISE")
 _TAKEOFF_SPEC = next(s for s in specs_of(NavigationConfig) if s.name == "MIS_TAKEOFF_ALT")

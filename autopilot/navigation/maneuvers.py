@@ -13,10 +13,10 @@ from autopilot.navigation.reference import (
     MotionLimits,
     Segment,
     SegmentKind,
-    Vec3,
     descent_segment,
     leg_segment,
 )
+from flightkit.frames import Vec3
 
 
 def takeoff(from_ned: Vec3, height_m: float, start_s: float, limits: MotionLimits) -> list[Segment]:

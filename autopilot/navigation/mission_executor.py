@@ -24,9 +24,9 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.navigation import maneuvers
 from autopilot.navigation.config import NavigationConfig
 from autopilot.navigation.events import Event, ItemReached, MissionCurrentChanged, Severity, StatusText
-from autopilot.navigation.reference import MotionLimits, ReferenceQueue, Segment, Vec3
+from autopilot.navigation.reference import MotionLimits, ReferenceQueue, Segment
 from autopilot.topics import MissionItem
-from flightkit.frames import geodetic_to_ned
+from flightkit.frames import Vec3, geodetic_to_ned
 
 Home = tuple[float, float, float]
 """(lat deg, lon deg, alt m AMSL)."""

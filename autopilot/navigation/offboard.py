@@ -23,10 +23,10 @@ from autopilot.navigation.reference import (
     ReferenceQueue,
     Segment,
     SegmentKind,
-    Vec3,
     leg_segment,
 )
 from autopilot.navigation.scurve import Profile1D
+from flightkit.frames import Vec3
 
 STEP_MAX_M = 1.0
 """A position-only setpoint at most this far from the reference is a step; farther, a goto (m)."""

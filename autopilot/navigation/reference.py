@@ -19,8 +19,7 @@ import numpy as np
 
 from autopilot.navigation.scurve import Profile1D, rest_to_rest, velocity_change
 from autopilot.topics import ReferenceHorizon
-
-Vec3 = tuple[float, float, float]
+from flightkit.frames import Vec3
 
 _ZERO: Vec3 = (0.0, 0.0, 0.0)
 _EPS = 1e-9

@@ -14,10 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightkit.frames import ned_to_geodetic
+from flightkit.frames import Vec3, ned_to_geodetic
 from sitl.sensors.noise import NormalStream
-
-Vec3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)

@@ -12,10 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flightkit.frames import Quat, Vec3
 from sitl.rotation import ned_to_body
 from sitl.sensors.noise import NormalStream
-
-Vec3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -51,7 +50,7 @@ class Magnetometer:
         self._noisy = config.noise_std_gauss > 0.0 or self._walk > 0.0
         self._bias = [0.0, 0.0, 0.0]
 
-    def sample(self, quat_wxyz: tuple[float, float, float, float]) -> Vec3:
+    def sample(self, quat_wxyz: Quat) -> Vec3:
         """One sample (gauss, body FRD) at the attitude ``quat_wxyz`` (body FRD → NED)."""
         bx, by, bz = ned_to_body(quat_wxyz, self.field_ned_gauss)
         if not self._noisy:

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from flightkit.airframe import Airframe
-from sitl.dynamics import MotorCommands, PlantState, QuadrotorModel, Vec3
+from flightkit.frames import Vec3
+from sitl.dynamics import MotorCommands, PlantState, QuadrotorModel
 
 
 def hover_command(airframe: Airframe) -> float:
