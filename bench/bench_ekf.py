@@ -1,8 +1,10 @@
 """Cost of the estimator's calls on this machine: predict (250 Hz) and each sensor update.
 
-Flies the tests' simulated 10 m square (``tests/unit/estimation/simulation.py``) through
-:class:`autopilot.estimation.NavigationEkf`, times every call after alignment and the first GPS fix,
-prints a table (median / p95 / p99 / max in µs) and writes ``bench/out/ekf.json``.
+Flies the 10 m square on the real plant and flight core (:mod:`bench.sim_flight`), keeps every IMU
+frame's samples as the plant's sensors gave them, then feeds them to a fresh
+:class:`autopilot.estimation.NavigationEkf` one call per sensor, timing every call after alignment
+and the first GPS fix. Prints a table (median / p95 / p99 / max in µs) and writes
+``bench/out/ekf.json``.
 
 Run from the repository root: ``.venv/bin/python -m bench.bench_ekf [--seconds 48] [--seed 1]``.
 """
@@ -20,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.estimation import EkfConfig, NavigationEkf
-from tests.unit.estimation.simulation import IMU_PERIOD_US, simulate, square_flight
+from bench.sim_flight import SquareFlight, flight_core, fly_square
+from flightkit.simclock import USEC_PER_S
 
 OUT_PATH = Path(__file__).resolve().parent / "out" / "ekf.json"
 TARGET_US = {"predict": 100.0, "fuse_gps": 200.0, "fuse_baro": 200.0, "fuse_mag": 200.0}
@@ -33,22 +36,22 @@ def _timed(samples: list[float], call: Callable[[], object]) -> None:
 
 
 def measure(seconds: float, seed: int) -> dict[str, list[float]]:
-    """Per-call durations (µs) of every estimator entry point over one simulated flight."""
-    log = simulate(square_flight(), seconds, seed)
+    """Per-call durations (µs) of every estimator entry point over the first ``seconds`` of a flight."""
+    frames = fly_square(flight_core(), SquareFlight(seed=seed, max_sim_s=seconds), keep_frames=True).frames
     ekf = NavigationEkf(EkfConfig())
     names = ("predict", "fuse_gps", "fuse_baro", "fuse_mag", "state", "health", "imu_frame")
     durations: dict[str, list[float]] = {name: [] for name in names}
     gc.collect()
-    for k, imu in enumerate(log.imu):
+    for gps, frame in frames:
         warm = ekf.health.position_valid
         frame_start = time.perf_counter_ns()
-        _timed(durations["predict"], lambda imu=imu: ekf.predict(imu))
-        if k in log.baro:
-            _timed(durations["fuse_baro"], lambda k=k: ekf.fuse_baro(log.baro[k]))
-        if k in log.mag:
-            _timed(durations["fuse_mag"], lambda k=k: ekf.fuse_mag(log.mag[k]))
-        if k in log.gps:
-            _timed(durations["fuse_gps"], lambda k=k: ekf.fuse_gps(log.gps[k]))
+        _timed(durations["predict"], lambda imu=frame.imu: ekf.predict(imu))
+        if frame.baro is not None:
+            _timed(durations["fuse_baro"], lambda baro=frame.baro: ekf.fuse_baro(baro))
+        if frame.mag is not None:
+            _timed(durations["fuse_mag"], lambda mag=frame.mag: ekf.fuse_mag(mag))
+        if gps is not None:
+            _timed(durations["fuse_gps"], lambda gps=gps: ekf.fuse_gps(gps))
         _timed(durations["state"], ekf.state)
         durations["imu_frame"].append((time.perf_counter_ns() - frame_start) / 1000.0)
         _timed(durations["health"], lambda: ekf.health)
@@ -75,7 +78,10 @@ def summarise(durations: dict[str, list[float]]) -> dict[str, dict[str, float]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=48.0, help="simulated flight length (s)")
+    parser.add_argument(
+        "--seconds", type=float, default=48.0,
+        help="simulated flight length at most (s; the square takes ~40 s)"
+    )
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
     stats = summarise(measure(args.seconds, args.seed))
@@ -89,7 +95,8 @@ def main() -> None:
             f"{s['max_us']:>8.1f}  {verdict}"
         )
     frame_us = stats["imu_frame"]["median_us"]
-    print(f"estimator load: {frame_us / IMU_PERIOD_US * 100:.1f} % of one core in real time (median frame)")
+    frame_period_us = USEC_PER_S / EkfConfig().imu_rate_hz
+    print(f"estimator load: {frame_us / frame_period_us * 100:.1f} % of one core in real time (median frame)")
 
     OUT_PATH.parent.mkdir(parents=True, exist_ok=True)
     report = {

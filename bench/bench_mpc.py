@@ -1,10 +1,11 @@
 """MPC solve times over the problems of a flight, for N = 10, 20, 40 (and the PID as tracking baseline).
 
-Flies the 10 m square at 2 m/s, 5 m altitude (reference stopping at each corner) in closed loop on the
-bench flight model (:mod:`bench.flight_model`: 6-DOF body, motors, the real inner loop), with seeded
-noise on the position/velocity estimate so every QP differs. Reports median / p95 / p99 / max solve
-time (wall clock around OSQP update + solve), iterations, fallbacks, the whole 50 Hz update time, and
-the straight-leg cross-track RMSE. Writes ``bench/out/mpc.json``.
+Flies the square of ``gcs fly-square`` (10 m at 2 m/s, 5 m altitude, stopping at each corner) on the
+real plant and the real flight core in one process (:mod:`bench.sim_flight`: sitl's physics and
+sensors, the autopilot's EKF, commander, controllers and inner loop), so every QP is one the vehicle
+meets. Reports median / p95 / p99 / max solve time (wall clock around OSQP update + solve, as the MPC
+measures it), iterations, failures, fallbacks, the whole 50 Hz update time, and the straight-leg
+cross-track RMSE and takeoff on truth. Writes ``bench/out/mpc.json``.
 
     .venv/bin/python -m bench.bench_mpc [--horizons 10 20 40] [--seed 1]
 
@@ -14,37 +15,67 @@ The machine is shared: tails (p99, max) include time the process was not schedul
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import platform
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from autopilot.control import MpcConfig, MpcPositionController, PidPositionController
+from autopilot.control import MpcPositionController, PidPositionController
+from autopilot.navigation.config import ControllerType
 from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHorizon
-from bench.flight_model import SquareMission, cross_track, fly, takeoff_metrics
+from bench.sim_flight import FlightRecord, SquareFlight, flight_core, fly_square
+from gcs.metrics import (
+    CORNER_EXCLUSION_M,
+    LAND_PHASE,
+    LEG_PHASES,
+    TAKEOFF_PHASE,
+    cross_track_m,
+    near_corners,
+    square_corners_ne,
+    step_response,
+)
 
 OUT_PATH = Path(__file__).with_name("out") / "mpc.json"
-NOISE = {"noise_pos_m": 0.02, "noise_vel_mps": 0.03}
 
 
-class TimedController:
-    """Wraps a position controller to time each whole ``update`` call (wall clock, benchmark only)."""
+@dataclass
+class UpdateTimes:
+    """Wall-clock times of a position controller's ``update`` calls, and of the MPC's solves in them."""
 
-    def __init__(self, inner: MpcPositionController | PidPositionController) -> None:
-        self.inner = inner
-        self.update_times_s: list[float] = []
+    update_s: list[float] = field(default_factory=list)
+    solve_s: list[float] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)
 
-    def update(self, state: EstimatedState, ref: ReferenceHorizon) -> AttitudeThrustSetpoint:
-        t0 = time.perf_counter()
-        out = self.inner.update(state, ref)
-        self.update_times_s.append(time.perf_counter() - t0)
-        return out
+    def time_pid(self, pid: PidPositionController) -> None:
+        """Time every ``update`` of ``pid`` (benchmark only: wraps the method of this one object)."""
+        inner = pid.update
 
-    def reset(self, state: EstimatedState, last: AttitudeThrustSetpoint | None) -> None:
-        self.inner.reset(state, last)
+        def update(state: EstimatedState, ref: ReferenceHorizon) -> AttitudeThrustSetpoint:
+            t0 = time.perf_counter()
+            out = inner(state, ref)
+            self.update_s.append(time.perf_counter() - t0)
+            return out
+
+        pid.update = update  # type: ignore[method-assign]
+
+    def time_mpc(self, mpc: MpcPositionController) -> None:
+        """Time every ``update`` of ``mpc`` and keep the solve time and iterations of each QP it solved."""
+        inner = mpc.update
+
+        def update(state: EstimatedState, ref: ReferenceHorizon) -> AttitudeThrustSetpoint:
+            fallbacks, failures = mpc.fallbacks, mpc.solve_failures
+            t0 = time.perf_counter()
+            out = inner(state, ref)
+            self.update_s.append(time.perf_counter() - t0)
+            if mpc.fallbacks == fallbacks or mpc.solve_failures > failures:  # a QP was solved (or tried)
+                self.solve_s.append(mpc.last_solve_time_s)
+                self.iterations.append(mpc.last_iterations)
+            return out
+
+        mpc.update = update  # type: ignore[method-assign]
 
 
 def _ms(values: list[float]) -> dict[str, float]:
@@ -53,42 +84,50 @@ def _ms(values: list[float]) -> dict[str, float]:
     return out | {"max": round(float(a.max()), 4)}
 
 
-def _tracking(log, mission: SquareMission) -> dict[str, float]:
-    ct = cross_track(log, mission)
-    t95, overshoot = takeoff_metrics(log, mission)
+def _tracking(record: FlightRecord, flight: SquareFlight) -> dict[str, float | None]:
+    """Straight-leg cross-track error and takeoff step response on the true position (gcs.metrics)."""
+    t, pos, phase = record.array("time_s"), record.array("truth_pos_ned_m"), record.array("phase")
+    corners = square_corners_ne(flight.side_m)
+    legs = np.isin(phase, LEG_PHASES)
+    ne = pos[legs, :2]
+    straight = cross_track_m(ne, corners)[~near_corners(ne, corners, CORNER_EXCLUSION_M)]
+    window = (legs | (phase == TAKEOFF_PHASE)) & (np.cumsum(phase == LAND_PHASE) == 0)
+    step = step_response(t[window], -pos[window, 2], flight.alt_m)
     return {
-        "cross_track_rmse_m": round(float(np.sqrt(np.mean(ct**2))), 5),
-        "cross_track_max_m": round(float(ct.max()), 5),
-        "takeoff_t95_s": round(t95, 3),
-        "takeoff_overshoot_pct": round(overshoot, 2),
+        "completed": record.completed,
+        "cross_track_rmse_m": round(float(np.sqrt(np.mean(straight**2))), 5),
+        "cross_track_max_m": round(float(straight.max()), 5),
+        "takeoff_t95_s": None if step.rise_time_s is None else round(step.rise_time_s, 3),
+        "takeoff_overshoot_pct": None if step.overshoot_pct is None else round(step.overshoot_pct, 2),
     }
 
 
 def run(horizons: list[int], seed: int) -> dict:
-    mission = SquareMission()
-    results: dict = {"machine": platform.processor() or platform.machine(), "seed": seed, "noise": NOISE}
-    pid = TimedController(PidPositionController())
-    log = fly(pid, mission, seed=seed, **NOISE)
-    results["pid"] = {"update_ms": _ms(pid.update_times_s), **_tracking(log, mission)}
+    flight = SquareFlight(seed=seed)
+    results: dict = {"machine": platform.processor() or platform.machine(), "seed": seed}
+    core, times = flight_core(CTRL_TYPE=ControllerType.PID.value), UpdateTimes()
+    times.time_pid(core.pid)
+    record = fly_square(core, flight)
+    results["pid"] = {"update_ms": _ms(times.update_s), **_tracking(record, flight)}
     results["mpc"] = {}
     for n in horizons:
-        mpc = MpcPositionController(dataclasses.replace(MpcConfig(), horizon=n))
-        timed = TimedController(mpc)
-        log = fly(timed, mission, rows=n + 1, seed=seed, **NOISE)
-        iters = np.asarray(mpc.iterations)
+        core, times = flight_core(CTRL_TYPE=ControllerType.MPC.value, LMPC_HORIZON=n), UpdateTimes()
+        times.time_mpc(core.mpc)
+        record = fly_square(core, flight)
+        iters = np.asarray(times.iterations)
         results["mpc"][str(n)] = {
-            "solves": len(mpc.solve_times_s),
-            "solve_ms": _ms(list(mpc.solve_times_s)),
-            "update_ms": _ms(timed.update_times_s),
+            "solves": len(times.solve_s),
+            "solve_ms": _ms(times.solve_s),
+            "update_ms": _ms(times.update_s),
             "iterations": {
                 "median": float(np.median(iters)),
                 "p95": float(np.percentile(iters, 95)),
                 "p99": float(np.percentile(iters, 99)),
                 "max": int(iters.max()),
             },
-            "solve_failures": mpc.solve_failures,
-            "fallbacks": mpc.fallbacks,
-            **_tracking(log, mission),
+            "solve_failures": core.mpc.solve_failures,
+            "fallbacks": core.mpc.fallbacks,
+            **_tracking(record, flight),
         }
     return results
 

@@ -13,13 +13,10 @@ from autopilot.paramspec import specs_of
 from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
 from flightkit.airframe import load_airframe
 from flightkit.frames import GRAVITY_MPS2
+from sitl.sensors.mag import MagConfig
 
 HOME = (47.397742, 8.545594, 488.0)
-FIELD_NED_GAUSS = 0.48 * np.array(
-    [math.cos(math.radians(63.5)) * math.cos(math.radians(3.2)),
-     math.cos(math.radians(63.5)) * math.sin(math.radians(3.2)),
-     math.sin(math.radians(63.5))]
-)
+FIELD_NED_GAUSS = np.array(MagConfig().field_ned_gauss())  # the plant's magnetometer at home
 FRAME_US = 4000
 
 

@@ -1,6 +1,5 @@
-"""The small closed-loop models for the controllers (no sitl/, no sockets). Their one home: the
-controller benchmark (:mod:`bench.flight_model`, a 6-DOF square flight) builds on the same reference
-horizon and trace; nothing in the product packages imports this.
+"""The small closed-loop models for the controllers' unit tests (no sitl/, no sockets); nothing outside
+tests/ imports this (the benchmarks fly the real plant, :mod:`bench.sim_flight`).
 
 ``PointMassQuad``: translational point mass whose body z axis follows the attitude setpoint with a
 first-order lag (the attitude loop) and whose thrust follows with a motor lag; optional linear drag,

@@ -4,7 +4,8 @@ import the plant; PX4's EKF tests keep their own simulated sensors the same way)
 Truth: smooth (minimum-jerk) position segments, attitude that a quadrotor needs for that acceleration
 and a given yaw, or a fixed attitude at rest. Sensors share the IMU's tick grid (250 Hz): an IMU
 sample at t_k reports the mean rate over [t_{k-1}, t_k] and the mid-interval specific force; baro and
-mag every 5th tick, GPS every 25th, with the plant's noise models (``PlantNoise``).
+mag every 5th tick, GPS every 25th, with the plant's noise models (``PlantNoise``, whose defaults are
+sitl's sensor config defaults).
 """
 
 from __future__ import annotations
@@ -19,6 +20,10 @@ from scipy.spatial.transform import Rotation
 from autopilot.estimation import NavigationEkf
 from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
 from flightkit.frames import GRAVITY_MPS2, quat_from_euler, quat_to_rotmat
+from sitl.sensors.baro import BaroConfig
+from sitl.sensors.gps import GpsConfig
+from sitl.sensors.imu import ImuConfig
+from sitl.sensors.mag import MagConfig
 
 HOME_ALT_M = 488.0
 IMU_PERIOD_US = 4000
@@ -26,32 +31,38 @@ BARO_MAG_EVERY = 5  # 50 Hz
 GPS_EVERY = 25  # 10 Hz
 
 
+_IMU, _BARO, _MAG, _GPS = ImuConfig(), BaroConfig(), MagConfig(), GpsConfig()
+
+
 @dataclass(frozen=True)
 class PlantNoise:
-    """The plant's sensor models (the numbers the plant team uses)."""
+    """The plant's sensor models; every default but ``baro_bias_init_m`` is sitl's own default."""
 
-    accel_noise_mps2: float = 0.05  # white, per 250 Hz sample
-    accel_bias_rw: float = 1e-3  # m/s²/√s
-    accel_bias_init_mps2: float = 0.03
-    gyro_noise_rps: float = 0.005
-    gyro_bias_rw: float = 1e-4  # rad/s/√s
-    gyro_bias_init_rps: float = 0.003
-    baro_noise_m: float = 0.1
-    baro_bias_rw: float = 0.005  # m/√s
-    baro_bias_init_m: float = 0.5
-    mag_noise_gauss: float = 0.005
-    field_strength_gauss: float = 0.48
-    declination_deg: float = 3.2
-    inclination_deg: float = 63.5
-    gps_pos_noise_m: float = 0.35
-    gps_alt_noise_m: float = 0.8
-    gps_vel_noise_mps: float = 0.1
+    accel_noise_mps2: float = _IMU.accel_noise_std_mps2  # white, per 250 Hz sample
+    accel_bias_rw: float = _IMU.accel_bias_random_walk_mps2_per_sqrt_s  # m/s²/√s
+    accel_bias_init_mps2: float = _IMU.accel_bias_initial_std_mps2
+    gyro_noise_rps: float = _IMU.gyro_noise_std_rps
+    gyro_bias_rw: float = _IMU.gyro_bias_random_walk_rps_per_sqrt_s  # rad/s/√s
+    gyro_bias_init_rps: float = _IMU.gyro_bias_initial_std_rps
+    baro_noise_m: float = _BARO.alt_noise_std_m
+    baro_bias_rw: float = _BARO.alt_bias_random_walk_m_per_sqrt_s  # m/√s
+    baro_bias_init_m: float = 0.5  # the plant's starts at 0: here the filter must find an offset at start
+    mag_noise_gauss: float = _MAG.noise_std_gauss
+    field_strength_gauss: float = _MAG.field_strength_gauss
+    declination_deg: float = _MAG.declination_deg
+    inclination_deg: float = _MAG.inclination_deg
+    gps_pos_noise_m: float = _GPS.horizontal_noise_std_m
+    gps_alt_noise_m: float = _GPS.vertical_noise_std_m
+    gps_vel_noise_mps: float = _GPS.velocity_noise_std_mps
 
     def field_ned_gauss(self) -> np.ndarray:
-        """The earth field in NED."""
-        inc, dec = math.radians(self.inclination_deg), math.radians(self.declination_deg)
-        h = self.field_strength_gauss * math.cos(inc)
-        return np.array([h * math.cos(dec), h * math.sin(dec), self.field_strength_gauss * math.sin(inc)])
+        """The earth field in NED (gauss), as the plant's magnetometer computes it."""
+        mag = MagConfig(
+            field_strength_gauss=self.field_strength_gauss,
+            declination_deg=self.declination_deg,
+            inclination_deg=self.inclination_deg,
+        )
+        return np.array(mag.field_ned_gauss())
 
 
 # A trajectory maps times (n,) to position, velocity, acceleration (n, 3) NED and rotation (n, 3, 3).
