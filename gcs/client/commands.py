@@ -8,7 +8,6 @@ carrying the STATUSTEXT that explained it, if one arrived.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 
 from flightkit.transport import mavlink
@@ -132,12 +131,7 @@ class CommandClient:
         inbox: Subscription, command: int, timeout_s: float, texts: list[mavlink.MAVLink_message]
     ) -> mavlink.MAVLink_message | None:
         """The next ACK for ``command`` within ``timeout_s`` (None on timeout); collects STATUSTEXTs."""
-        deadline = time.monotonic() + timeout_s
-        while (remaining := deadline - time.monotonic()) > 0:
-            try:
-                msg = await inbox.get(remaining)
-            except GcsTimeoutError:
-                return None
+        async for msg in inbox.within(timeout_s):
             if msg.get_type() == "STATUSTEXT":
                 texts.append(msg)
             elif msg.command == command and msg.target_system in (0, GCS_SYSTEM_ID):
@@ -147,12 +141,7 @@ class CommandClient:
     @staticmethod
     async def _wait_text(inbox: Subscription, timeout_s: float, texts: list[mavlink.MAVLink_message]) -> None:
         """Wait up to ``timeout_s`` for one whole STATUSTEXT (every chunk of a long one) into ``texts``."""
-        deadline = time.monotonic() + timeout_s
-        while (remaining := deadline - time.monotonic()) > 0:
-            try:
-                msg = await inbox.get(remaining)
-            except GcsTimeoutError:
-                return
+        async for msg in inbox.within(timeout_s):
             if msg.get_type() == "STATUSTEXT":
                 texts.append(msg)
                 if not continued(msg):

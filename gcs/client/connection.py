@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import AsyncIterator, Callable, Iterable
 
 from flightkit.addresses import parse_link
 from flightkit.transport import MavlinkUdp, mavlink
@@ -50,6 +50,16 @@ class Subscription:
         if item is _LINK_LOST:
             raise LinkLostError(self._connection.link_lost_message())
         return item  # type: ignore[return-value]
+
+    async def within(self, timeout_s: float) -> AsyncIterator[mavlink.MAVLink_message]:
+        """The messages that arrive within ``timeout_s`` from now; :class:`LinkLostError` on loss."""
+        deadline = time.monotonic() + timeout_s
+        while (remaining := deadline - time.monotonic()) > 0:
+            try:
+                msg = await self.get(remaining)
+            except GcsTimeoutError:
+                return
+            yield msg
 
     def close(self) -> None:
         """Stop queueing."""

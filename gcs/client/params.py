@@ -8,7 +8,6 @@ appears.
 from __future__ import annotations
 
 import struct
-import time
 from dataclasses import dataclass
 
 from flightkit.transport import mavlink
@@ -135,12 +134,7 @@ class ParamClient:
     ) -> Param | None:
         """The PARAM_VALUE of ``name`` within ``timeout_s`` (None on timeout); the STATUSTEXTs meanwhile
         go into ``texts``, and one saying ``unknown parameter NAME`` raises :class:`ParamError`."""
-        deadline = time.monotonic() + self.timeout_s
-        while (remaining := deadline - time.monotonic()) > 0:
-            try:
-                msg = await inbox.get(remaining)
-            except GcsTimeoutError:
-                return None
+        async for msg in inbox.within(self.timeout_s):
             if msg.get_type() == "STATUSTEXT":
                 texts.append(msg)
                 if msg.text == f"unknown parameter {name}":
