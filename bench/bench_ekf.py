@@ -6,7 +6,7 @@ frame's samples as the plant's sensors gave them, then feeds them to a fresh
 and the first GPS fix. Prints a table (median / p95 / p99 / max in µs) and writes
 ``bench/out/ekf.json``.
 
-Run from the repository root: ``.venv/bin/python -m bench.bench_ekf [--seconds 48] [--seed 1]``.
+Run from the repository root: ``.venv/bin/python -m bench.bench_ekf [--seconds 60] [--seed 1]``.
 """
 
 from __future__ import annotations
@@ -79,8 +79,8 @@ def summarise(durations: dict[str, list[float]]) -> dict[str, dict[str, float]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--seconds", type=float, default=48.0,
-        help="simulated flight length at most (s; the square takes ~40 s)"
+        "--seconds", type=float, default=60.0,
+        help="simulated time at most (s; the square starts at 20 s and lands by about 60 s)"
     )
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()

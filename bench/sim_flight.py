@@ -7,7 +7,8 @@ are decoded with pymavlink and turned into samples by :mod:`autopilot.hil_sample
 does; the frame's motor commands drive the plant for the next IMU period (lockstep).
 
 The mission is the one ``gcs fly-square`` uploads (:func:`gcs.square.square_mission`), read as the
-vehicle's mission server reads its items, and started once the pre-arm checks pass. One difference
+vehicle's mission server reads its items, and started at the vehicle time ``gcs fly-square`` starts
+it (:data:`gcs.fly_square.DEFAULT_START_AT_S`) once the pre-arm checks pass. One difference
 from the full stack: the NED origin is the plant's home, given to the vehicle at once (the HIL link
 averages the first 50 GPS fixes into it).
 """
@@ -28,6 +29,7 @@ from flightkit.airframe import load_airframe
 from flightkit.simclock import USEC_PER_S
 from flightkit.transport import mavlink
 from gcs.client.telemetry import Home
+from gcs.fly_square import DEFAULT_START_AT_S
 from gcs.square import PHASES, square_mission
 from sitl.plant import Plant, PlantConfig
 
@@ -43,6 +45,7 @@ class SquareFlight:
     alt_m: float = 5.0
     speed_mps: float = 2.0
     seed: int = 0
+    start_at_s: float = DEFAULT_START_AT_S  # vehicle time (simulated) at which the mission starts
     max_sim_s: float = 120.0  # give up (simulated time) if the vehicle has not landed and disarmed by then
 
 
@@ -101,7 +104,7 @@ def fly_square(
         t_us = plant.time_us
         if t_us >= next_sample_us:
             next_sample_us += period_us
-            if not started and commander.prearm_ok:
+            if not started and t_us >= flight.start_at_s * USEC_PER_S and commander.prearm_ok:
                 started = commander.start_mission(0).accepted
             elif started and not commander.armed:
                 record.completed = True
