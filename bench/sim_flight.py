@@ -24,7 +24,7 @@ from autopilot.flight import FlightCore
 from autopilot.hil_samples import SensorFrame, gps_sample, sensor_frame
 from autopilot.paramspec import specs_of
 from autopilot.services.missions import item_from_message
-from autopilot.topics import GpsSample
+from autopilot.topics import GpsSample, MissionItem
 from flightkit.airframe import load_airframe
 from flightkit.simclock import USEC_PER_S
 from flightkit.transport import mavlink
@@ -55,7 +55,6 @@ class FlightRecord:
 
     time_s: list[float] = field(default_factory=list)
     truth_pos_ned_m: list[np.ndarray] = field(default_factory=list)
-    est_pos_ned_m: list[np.ndarray] = field(default_factory=list)
     phase: list[str] = field(default_factory=list)  # the mission phase (gcs.square.PHASES), "" when disarmed
     frames: list[tuple[GpsSample | None, SensorFrame]] = field(default_factory=list)
     completed: bool = False  # the mission was flown, and the vehicle landed and disarmed
@@ -114,7 +113,7 @@ def fly_square(
     return record
 
 
-def _square_items(flight: SquareFlight, home: Home) -> list:
+def _square_items(flight: SquareFlight, home: Home) -> list[MissionItem]:
     """The square mission as the vehicle stores it (uploaded items read by the mission server's rules)."""
     items = square_mission(home, flight.side_m, flight.alt_m, flight.speed_mps)
     return [
@@ -132,6 +131,5 @@ def _sample(record: FlightRecord, t_us: int, plant: Plant, core: FlightCore, sta
     commander = core.commander
     record.time_s.append(t_us / USEC_PER_S)
     record.truth_pos_ned_m.append(np.array(plant.state.pos_ned_m))
-    record.est_pos_ned_m.append(np.array(core.state.pos_ned_m))
     seq = commander.mission_current_seq
     record.phase.append(PHASES[seq] if started and commander.armed and 0 <= seq < len(PHASES) else "")
