@@ -23,7 +23,7 @@ from autopilot.app import CONFIG_CLASSES
 from autopilot.flight import FlightCore
 from autopilot.hil_samples import SensorFrame, gps_sample, sensor_frame
 from autopilot.paramspec import specs_of
-from autopilot.services.missions import item_from_message
+from autopilot.services.mission_items import item_from_message
 from autopilot.topics import GpsSample, MissionItem
 from flightkit.airframe import load_airframe
 from flightkit.simclock import USEC_PER_S
