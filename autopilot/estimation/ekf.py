@@ -37,7 +37,6 @@ from autopilot.estimation.errorstate import (
     process_noise,
 )
 from autopilot.estimation.health import (
-    USEC_PER_S,
     EkfHealth,
     EkfValidity,
     SensorChannel,
@@ -47,6 +46,7 @@ from autopilot.estimation.measurements import heading_innovation, heading_jacobi
 from autopilot.estimation.output_predictor import OutputPredictor
 from autopilot.topics import BaroSample, EstimatedState, GpsSample, ImuSample, MagSample
 from flightkit.frames import quat_to_rotmat, skew
+from flightkit.simclock import USEC_PER_S
 
 UNAIDED_POS_STD_M = 10.0
 """Position uncertainty from alignment until the first GPS fix resets it."""
