@@ -147,8 +147,8 @@ def test_mass_error_is_learnt_as_a_mass_not_left_as_a_disturbance(mass_kg) -> No
 def test_solution_respects_acceleration_and_rate_constraints() -> None:
     """GIVEN a far target (every constraint active) THEN the plan stays inside the acceleration box and
     the Δu bounds (the body-rate constraint), and the first move is within one call's rate bound."""
-    # the largest time budget: a cold-started solve the shared machine delays must not fall back
-    ctl = mpc_flown(MpcConfig(budget_ms=40.0))
+    # no wall-clock budget (the default): a solve the shared machine delays must not fall back
+    ctl = mpc_flown(MpcConfig(budget_ms=0.0))
     mpc = ctl.primary
     plant = PointMassQuad(pos=HOVER.copy())
     target = HOVER + [100.0, -100.0, -50.0]
@@ -169,8 +169,8 @@ def test_solution_respects_acceleration_and_rate_constraints() -> None:
 
 
 def test_rate_constraint_bounds_the_command_change_between_calls() -> None:
-    # the largest time budget: a solve the shared machine delays must not make the PID fly a step
-    ctl = mpc_flown(MpcConfig(rate_max_dps=60.0, budget_ms=40.0))
+    # no wall-clock budget (the default): a solve the shared machine delays must not make the PID fly a step
+    ctl = mpc_flown(MpcConfig(rate_max_dps=60.0, budget_ms=0.0))
     plant = PointMassQuad(pos=HOVER.copy())
     trace = fly_position(ctl, plant, hold(HOVER + [20.0, 0.0, 0.0]), 2.0)
     assert ctl.fallbacks == 0
