@@ -15,13 +15,14 @@ import signal
 from autopilot.command_handlers import FlightCommands
 from autopilot.estimation.config import EkfConfig
 from autopilot.flight import CONTROL_CONFIGS, FlightCore, Motors
-from autopilot.hil import GeodeticOrigin, HilLink
+from autopilot.hil import HilLink
 from autopilot.navigation import modes
 from autopilot.navigation.config import CONFIG_CLASSES as NAVIGATION_CONFIGS
 from autopilot.navigation.config import ControllerType
 from autopilot.navigation.events import (
     ArmedChanged,
     Event,
+    HomeSet,
     ItemReached,
     MissionCurrentChanged,
     ModeChanged,
@@ -38,7 +39,7 @@ from autopilot.services.params import ParamServer, ParamStore
 from autopilot.services.statustext import StatusText
 from autopilot.services.streams import StreamScheduler
 from autopilot.telemetry import Telemetry
-from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
+from autopilot.topics import BaroSample, GnssFix, ImuSample, MagSample
 from flightkit.airframe import load_airframe
 from flightkit.cli import READY_MARKER
 from flightkit.transport import mavlink
@@ -122,13 +123,18 @@ class Autopilot:
             elif isinstance(event, ModeChanged | ArmedChanged):
                 self.send_heartbeat()
                 log.info("%s", event)
+            elif isinstance(event, HomeSet):
+                self.send_home_position()
 
-    def on_origin(self, origin: GeodeticOrigin) -> None:
-        """Home is the EKF origin (the mean of the first GPS fixes, see :data:`hil.ORIGIN_FIXES`)."""
-        self.commander.set_home(origin.lat_deg, origin.lon_deg, origin.alt_m)
+    def send_home_position(self) -> None:
+        """HOME_POSITION at once (it also streams at 0.5 Hz): ground stations see each new home."""
         home = self.telemetry.home_position()
         if home is not None:
             self.links.send(home)
+            log.info(
+                "home %.7f, %.7f, %.2f m AMSL at local NED %.2f, %.2f, %.2f m",
+                home.latitude * 1e-7, home.longitude * 1e-7, home.altitude * 1e-3, home.x, home.y, home.z,
+            )
 
     def on_truth(self, msg: mavlink.MAVLink_hil_state_quaternion_message) -> None:
         """Keep the plant's truth for the relay stream."""
@@ -136,9 +142,9 @@ class Autopilot:
 
     # -- hil.FrameHandler ----------------------------------------------------------------------------
 
-    def on_gps(self, gps: GpsSample) -> None:
+    def on_gps(self, fix: GnssFix) -> None:
         """A GPS fix for the flight core."""
-        self.core.on_gps(gps)
+        self.core.on_gps(fix)
 
     def on_imu_frame(
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
@@ -180,7 +186,7 @@ async def run(opts: argparse.Namespace) -> None:
     """Run the autopilot until SIGINT or SIGTERM."""
     links = await LinkSet.open([*opts.gcs, *opts.api], system_id=opts.sysid, component_id=1)
     app = Autopilot(opts, links)
-    hil = HilLink(opts.sim, opts.sysid, app, app.on_truth, app.on_origin)
+    hil = HilLink(opts.sim, opts.sysid, app, app.on_truth)
     await hil.open()
     heartbeat = asyncio.create_task(app.heartbeat_loop())
     stop = asyncio.Event()

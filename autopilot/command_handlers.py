@@ -49,6 +49,7 @@ class FlightCommands:
             mavlink.MAV_CMD_MISSION_START: self.mission_start,
             mavlink.MAV_CMD_DO_REPOSITION: self.reposition,
             mavlink.MAV_CMD_DO_CHANGE_SPEED: self.change_speed,
+            mavlink.MAV_CMD_DO_SET_HOME: self.set_home,
         }
         for command, handler in table.items():
             server.register(command, handler)
@@ -58,13 +59,13 @@ class FlightCommands:
         if not math.isfinite(alt) or request.frame in _RELATIVE_FRAMES:
             return alt
         home = self.commander.home
-        return alt - home[2] if home is not None else math.nan
+        return alt - home.alt_amsl_m if home is not None else math.nan
 
     def _alt_amsl_m(self, request: CommandRequest) -> float:
         alt = request.params[6]
         home = self.commander.home
         if math.isfinite(alt) and request.frame in _RELATIVE_FRAMES and home is not None:
-            return alt + home[2]
+            return alt + home.alt_amsl_m
         return alt
 
     def arm_disarm(self, request: CommandRequest) -> CommandResult:
@@ -105,6 +106,12 @@ class FlightCommands:
     def reposition(self, request: CommandRequest) -> CommandResult:
         """DO_REPOSITION to param5/6 lat/lon (NaN: here) and param7 altitude."""
         return _result(self.commander.reposition(request.lat_deg, request.lon_deg, self._alt_amsl_m(request)))
+
+    def set_home(self, request: CommandRequest) -> CommandResult:
+        """DO_SET_HOME: param1 1 the current position, 0 param5/6/7 lat/lon and altitude."""
+        if request.params[0] == 1.0:
+            return _result(self.commander.set_home())
+        return _result(self.commander.set_home(request.lat_deg, request.lon_deg, self._alt_amsl_m(request)))
 
     def change_speed(self, request: CommandRequest) -> CommandResult:
         """DO_CHANGE_SPEED: param2 horizontal speed (m/s; -1 no change, -2 default)."""

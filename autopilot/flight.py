@@ -3,7 +3,9 @@
 No sockets: :class:`autopilot.hil.HilLink` hands it every IMU frame and sends its motor commands
 back; the app reads its attributes for telemetry. Per 250 Hz IMU frame:
 
-1. EKF prediction, then the GPS / baro / magnetometer updates that arrived with the frame;
+1. EKF prediction, then the GPS / baro / magnetometer updates that arrived with the frame (GPS fixes
+   placed in the local frame by :class:`~autopilot.estimation.origin.LocalOrigin`, whose origin the
+   commander is told);
 2. at 50 Hz: commander (modes, mission, land detector, failsafes), reference horizon, and the
    position controller chosen by ``CTRL_TYPE`` (PID or MPC; both give an attitude + thrust setpoint);
 3. attitude P → rate PID → control allocation (the inverse of eq 10) → four motor commands.
@@ -27,6 +29,7 @@ from autopilot.control.rate import RateConfig, RateController
 from autopilot.control.thrust_vector import ThrustVectorConfig
 from autopilot.estimation.config import EkfConfig
 from autopilot.estimation.ekf import NavigationEkf
+from autopilot.estimation.origin import LocalOrigin
 from autopilot.navigation.arming import VehicleHealth
 from autopilot.navigation.commander import Commander
 from autopilot.navigation.config import ControllerType, LandDetectorConfig, NavigationConfig
@@ -36,6 +39,7 @@ from autopilot.topics import (
     AttitudeThrustSetpoint,
     BaroSample,
     EstimatedState,
+    GnssFix,
     GpsSample,
     ImuSample,
     MagSample,
@@ -66,7 +70,9 @@ class FlightCore:
 
     def __init__(self, values: Mapping[str, float], airframe: Airframe) -> None:
         self.airframe = airframe
-        self.ekf = NavigationEkf(config_from_values(EkfConfig, values))
+        ekf_config = config_from_values(EkfConfig, values)
+        self.ekf = NavigationEkf(ekf_config)
+        self.origin = LocalOrigin(ekf_config)
         self.commander = Commander(
             config_from_values(NavigationConfig, values), config_from_values(LandDetectorConfig, values)
         )
@@ -80,7 +86,7 @@ class FlightCore:
         self.attitude_sp: AttitudeThrustSetpoint | None = None
         self.rate_sp: RateThrustSetpoint | None = None
         self.motors: Motors = _MOTORS_OFF
-        self.last_gps: GpsSample | None = None
+        self.last_fix: GnssFix | None = None
         self._pending_gps: GpsSample | None = None
         self._last_baro_us = self._last_mag_us = -SENSOR_TIMEOUT_US
         self._position_schedule = RateSchedule(POSITION_RATE_HZ)
@@ -132,8 +138,8 @@ class FlightCore:
     def health(self) -> VehicleHealth:
         """What the pre-arm checks and failsafes read now."""
         t = self.state.time_us
-        gps = self.last_gps
-        gps_ok = gps is not None and gps.fix_type >= 3 and t - gps.time_us < SENSOR_TIMEOUT_US
+        fix = self.last_fix
+        gps_ok = fix is not None and fix.fix_type >= 3 and t - fix.time_us < SENSOR_TIMEOUT_US
         sensors_ok = t - self._last_baro_us < SENSOR_TIMEOUT_US and t - self._last_mag_us < SENSOR_TIMEOUT_US
         return VehicleHealth(  # valid = EKF healthy
             self.state.valid, gps_ok, sensors_ok, self.gcs_link_ok(), self.offboard_signal_ok()
@@ -141,10 +147,13 @@ class FlightCore:
 
     # -- the frame ----------------------------------------------------------------------------------
 
-    def on_gps(self, gps: GpsSample) -> None:
-        """Keep a GPS fix for the next IMU frame."""
-        self._pending_gps = gps
-        self.last_gps = gps
+    def on_gps(self, fix: GnssFix) -> None:
+        """Place a GPS fix in the local frame (once the origin is known) for the next IMU frame."""
+        self.last_fix = fix
+        gps = self.origin.on_fix(fix, float(self.state.pos_ned_m[2]))
+        if gps is not None:
+            self._pending_gps = gps
+            self.commander.set_origin(self.origin.point)  # type: ignore[arg-type]  # known once gps is
 
     def on_imu_frame(
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None

@@ -2,7 +2,8 @@
 with the simulator.
 
 It sends HEARTBEAT at 1 Hz (wall clock: the plant starts on the first one), decodes HIL_SENSOR /
-HIL_GPS into :mod:`autopilot.topics` samples, hands each IMU frame to the flight core and answers it
+HIL_GPS into :mod:`autopilot.topics` samples (GPS fixes geodetic, as the receiver gives them: the
+estimator places them in its frame), hands each IMU frame to the flight core and answers it
 with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``; only then does the
 handler do the frame's remaining work (telemetry), while the plant already computes the next frame.
 A re-sent frame (same ``time_usec``) is answered with the same controls and not run again.
@@ -12,17 +13,14 @@ HIL_STATE_QUATERNION (truth) is passed on for relaying only; it never reaches th
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
+from autopilot.topics import BaroSample, GnssFix, ImuSample, MagSample
 from flightkit.addresses import LinkAddress
-from flightkit.frames import geodetic_to_ned
 from flightkit.transport import MavlinkUdp, mavlink
 
 log = logging.getLogger("autopilot.hil")
@@ -33,25 +31,13 @@ _PRESSURE_ALT_BIT = 0x800
 _LOCKSTEP_FLAG = 1
 _UNUSED_CONTROLS = (0.0,) * 12  # HIL_ACTUATOR_CONTROLS channels 5-16
 PLANT_SILENT_S = 5  # wall seconds without a frame before the autopilot says it is waiting for the plant
-ORIGIN_FIXES = 50
-"""3D fixes averaged into the origin (5 s at 10 Hz): one fix would put the whole local frame off by
-its noise (0.35 m per axis, 0.8 m vertically); the mean of 50 is off by a seventh of that."""
-
-
-@dataclass(frozen=True)
-class GeodeticOrigin:
-    """The local NED origin (home): the mean of the first :data:`ORIGIN_FIXES` 3D GPS fixes."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_m: float
 
 
 class FrameHandler(Protocol):
     """What the flight core offers the HIL link."""
 
-    def on_gps(self, gps: GpsSample) -> None:
-        """A GPS fix (NED around the origin) arrived; fuse it with the next IMU frame."""
+    def on_gps(self, fix: GnssFix) -> None:
+        """A GPS fix arrived; fuse it with the next IMU frame."""
 
     def on_imu_frame(
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
@@ -71,15 +57,11 @@ class HilLink:
         system_id: int,
         handler: FrameHandler,
         on_truth: Callable[[mavlink.MAVLink_hil_state_quaternion_message], None],
-        on_origin: Callable[[GeodeticOrigin], None],
     ) -> None:
         self.sim_address = sim_address
         self.system_id = system_id
         self.handler = handler
         self.on_truth = on_truth
-        self.on_origin = on_origin
-        self.origin: GeodeticOrigin | None = None
-        self._origin_fixes: list[tuple[float, float, float]] = []
         self.link: MavlinkUdp | None = None
         self.frames_run = 0
         self.frames_repeated = 0
@@ -135,22 +117,12 @@ class HilLink:
             self.on_truth(msg)
 
     def _on_gps(self, msg: mavlink.MAVLink_hil_gps_message) -> None:
-        lat_deg, lon_deg, alt_m = msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3
-        if self.origin is None:
-            if msg.fix_type < 3:
-                return
-            self._origin_fixes.append((lat_deg, lon_deg, alt_m))
-            if len(self._origin_fixes) < ORIGIN_FIXES:
-                return
-            self.origin = GeodeticOrigin(*np.mean(self._origin_fixes, axis=0).tolist())
-            log.info("origin (home) set at %.7f, %.7f, %.2f m AMSL (mean of %d fixes)",
-                     *dataclasses.astuple(self.origin), ORIGIN_FIXES)
-            self.on_origin(self.origin)
-        o = self.origin
         self.handler.on_gps(
-            GpsSample(
+            GnssFix(
                 time_us=msg.time_usec,
-                pos_ned_m=geodetic_to_ned(lat_deg, lon_deg, alt_m, o.lat_deg, o.lon_deg, o.alt_m),
+                lat_deg=msg.lat * 1e-7,
+                lon_deg=msg.lon * 1e-7,
+                alt_m=msg.alt * 1e-3,
                 vel_ned_mps=np.array([msg.vn, msg.ve, msg.vd]) * 0.01,
                 eph_m=msg.eph * 0.01,
                 epv_m=msg.epv * 0.01,

@@ -16,7 +16,8 @@ import math
 from autopilot.flight import FlightCore
 from autopilot.services.links import LinkSet
 from autopilot.services.streams import MessageBuilder, StreamScheduler
-from flightkit.frames import euler_from_quat, ned_to_geodetic
+from flightkit.frames import euler_from_quat
+from flightkit.home import home_position_message
 from flightkit.transport import mavlink
 
 M = mavlink
@@ -58,6 +59,7 @@ class Telemetry:
             (M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, self.extended_sys_state, 2.0),
             (M.MAVLINK_MSG_ID_HOME_POSITION, self.home_position, 0.5),
             (M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, self.gps_global_origin, 0.0),
+            (M.MAVLINK_MSG_ID_ESTIMATOR_STATUS, self.estimator_status, 1.0),
             (M.MAVLINK_MSG_ID_ATTITUDE_TARGET, self.attitude_target, 20.0),
             (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, self.position_target_local_ned, 10.0),
             (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, self.servo_output_raw, 10.0),
@@ -102,36 +104,39 @@ class Telemetry:
         return M.MAVLink_attitude_message(self._time_boot_ms, roll, pitch, yaw, w[0], w[1], w[2])
 
     def local_position_ned(self) -> M.MAVLink_local_position_ned_message:
-        """Estimated NED position (m) and velocity (m/s) around home."""
+        """Estimated NED position (m) and velocity (m/s) around the local origin (where the estimator
+        started; home is at HOME_POSITION's x/y/z in this frame)."""
         s = self.core.state
         p, v = s.pos_ned_m, s.vel_ned_mps
         return M.MAVLink_local_position_ned_message(self._time_boot_ms, p[0], p[1], p[2], v[0], v[1], v[2])
 
     def global_position_int(self) -> M.MAVLink_global_position_int_message | None:
         """Estimated position as lat/lon degE7, alt mm AMSL and above home, velocity cm/s."""
-        home = self.core.commander.home
-        if home is None:
+        commander = self.core.commander
+        origin, home = commander.origin, commander.home
+        if origin is None or home is None:
             return None
         s = self.core.state
-        lat, lon, alt = ned_to_geodetic(s.pos_ned_m, *home)
+        here = origin.geodetic_of(s.pos_ned_m)
         v = s.vel_ned_mps
         yaw_deg = math.degrees(euler_from_quat(s.quat_wxyz)[2]) % 360.0
         return M.MAVLink_global_position_int_message(
-            self._time_boot_ms, round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
-            round(-s.pos_ned_m[2] * 1000), round(v[0] * 100), round(v[1] * 100), round(v[2] * 100),
-            round(yaw_deg * 100),
+            self._time_boot_ms, round(here.lat_deg * 1e7), round(here.lon_deg * 1e7),
+            round(here.alt_m * 1000),
+            round(home.height_above_m(float(s.pos_ned_m[2])) * 1000), round(v[0] * 100), round(v[1] * 100),
+            round(v[2] * 100), round(yaw_deg * 100),
         )
 
     def gps_raw_int(self) -> M.MAVLink_gps_raw_int_message | None:
         """The last GPS fix as the receiver gave it."""
-        gps, home = self.core.last_gps, self.core.commander.home
-        if gps is None or home is None:
+        gps = self.core.last_fix
+        if gps is None:
             return None
-        lat, lon, alt = ned_to_geodetic(gps.pos_ned_m, *home)
         vn, ve = float(gps.vel_ned_mps[0]), float(gps.vel_ned_mps[1])
         cog_cdeg = round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100)
         return M.MAVLink_gps_raw_int_message(
-            gps.time_us, gps.fix_type, round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
+            gps.time_us, gps.fix_type, round(gps.lat_deg * 1e7), round(gps.lon_deg * 1e7),
+            round(gps.alt_m * 1000),
             round(gps.eph_m * 100), round(gps.epv_m * 100), round(math.hypot(vn, ve) * 100), cog_cdeg,
             gps.satellites,
         )
@@ -144,8 +149,8 @@ class Telemetry:
         ground_speed = math.hypot(v[0], v[1])
         heading = round(math.degrees(euler_from_quat(s.quat_wxyz)[2]) % 360.0)
         throttle = round(100 * sum(core.motors) / 4)
-        home = core.commander.home
-        alt_amsl = (home[2] if home else 0.0) - float(s.pos_ned_m[2])
+        origin = core.commander.origin
+        alt_amsl = (origin.alt_m if origin else 0.0) - float(s.pos_ned_m[2])
         return M.MAVLink_vfr_hud_message(ground_speed, ground_speed, heading, throttle, alt_amsl, -v[2])
 
     def extended_sys_state(self) -> M.MAVLink_extended_sys_state_message:
@@ -153,28 +158,43 @@ class Telemetry:
         landed_state = self.core.commander.landed_state
         return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed_state)
 
-    def _home_int(self) -> tuple[int, int, int] | None:
-        """Home as MAVLink sends it: latitude, longitude (degE7) and altitude (mm AMSL); None before
-        the first GPS fix."""
-        home = self.core.commander.home
-        if home is None:
-            return None
-        lat, lon, alt = home
-        return round(lat * 1e7), round(lon * 1e7), round(alt * 1000)
-
     def home_position(self) -> M.MAVLink_home_position_message | None:
-        """Home (the local NED origin); None before the first GPS fix."""
-        home = self._home_int()
-        if home is None:
-            return None
-        return M.MAVLink_home_position_message(
-            *home, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.core.state.time_us
-        )
+        """Home: geodetic and x/y/z in the local frame; None until the estimate first has a position."""
+        home = self.core.commander.home
+        return None if home is None else home_position_message(home, self.core.state.time_us)
 
     def gps_global_origin(self) -> M.MAVLink_gps_global_origin_message | None:
-        """The EKF's origin (= home), on request only; None before the first GPS fix."""
-        home = self._home_int()
-        return None if home is None else M.MAVLink_gps_global_origin_message(*home, self.core.state.time_us)
+        """The local frame's origin (where the estimator started, not home), on request only; None
+        before the first GPS fixes."""
+        origin = self.core.commander.origin
+        if origin is None:
+            return None
+        return M.MAVLink_gps_global_origin_message(
+            round(origin.lat_deg * 1e7), round(origin.lon_deg * 1e7), round(origin.alt_m * 1000),
+            self.core.state.time_us,
+        )
+
+    def estimator_status(self) -> M.MAVLink_estimator_status_message:
+        """ESTIMATOR_STATUS (as PX4): innovation test ratios and the position accuracy (1 σ, m) the
+        filter reports: horizontally √(P_NN + P_EE), vertically √P_DD."""
+        ekf = self.core.ekf
+        health = ekf.health
+        var = ekf.covariance_diag
+        flags = M.ESTIMATOR_ATTITUDE if health.attitude_valid else 0
+        if health.velocity_valid:
+            flags |= M.ESTIMATOR_VELOCITY_HORIZ | M.ESTIMATOR_VELOCITY_VERT
+        if health.position_valid:
+            flags |= M.ESTIMATOR_POS_HORIZ_REL | M.ESTIMATOR_POS_HORIZ_ABS | M.ESTIMATOR_POS_VERT_ABS
+
+        def ratio(value: float) -> float:
+            return value if math.isfinite(value) else 0.0
+
+        return M.MAVLink_estimator_status_message(
+            self.core.state.time_us, flags, ratio(health.gps_vel.test_ratio),
+            ratio(health.gps_pos.test_ratio),
+            ratio(health.baro.test_ratio), ratio(health.mag.test_ratio), 0.0, 0.0,
+            math.sqrt(var[0] + var[1]), math.sqrt(var[2]),
+        )
 
     def attitude_target(self) -> M.MAVLink_attitude_target_message | None:
         """The controller output: desired attitude, body rates (rad/s), thrust (0…1 of max)."""

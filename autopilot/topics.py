@@ -26,8 +26,23 @@ class ImuSample:
 
 
 @dataclass
+class GnssFix:
+    """One GPS fix from HIL_GPS as the receiver gives it (geodetic)."""
+
+    time_us: int
+    lat_deg: float
+    lon_deg: float
+    alt_m: float  # AMSL
+    vel_ned_mps: np.ndarray
+    eph_m: float  # horizontal position accuracy (m)
+    epv_m: float  # vertical position accuracy (m)
+    fix_type: int  # 3 = 3D fix
+    satellites: int
+
+
+@dataclass
 class GpsSample:
-    """One GPS fix from HIL_GPS, already converted to NED around home."""
+    """One GPS fix converted to NED around the local origin (:mod:`autopilot.estimation.origin`)."""
 
     time_us: int
     pos_ned_m: np.ndarray

@@ -7,14 +7,27 @@ noise is given per sample at the nominal IMU rate, random walks per square root 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import IntEnum
 
 from autopilot.paramspec import param
+
+
+class HeightReference(IntEnum):
+    """Values of EKF_HGT_REF (PX4's EKF2_HGT_REF numbering)."""
+
+    BARO = 0  # the height follows the barometer; GPS altitude refines only the origin's AMSL altitude
+    GPS = 1  # GPS altitude is fused into the height; the barometer's offset is estimated against it
 
 
 @dataclass
 class EkfConfig:
     """Every noise, gate and timing setting of :class:`~autopilot.estimation.NavigationEkf`."""
 
+    height_ref: int = param(
+        "EKF_HGT_REF", HeightReference.BARO.value, 0, 1, "",
+        "Height reference: 0 barometer (GPS altitude cannot move the height), 1 GPS altitude",
+        is_int=True,
+    )
     imu_rate_hz: float = param(
         "EKF_IMU_RATE", 250.0, 50.0, 2000.0, "Hz", "Nominal IMU rate the per-sample IMU noise refers to"
     )

@@ -23,7 +23,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from autopilot.estimation.alignment import GroundAligner
-from autopilot.estimation.config import EkfConfig
+from autopilot.estimation.config import EkfConfig, HeightReference
 from autopilot.estimation.errorstate import (
     ACCEL_BIAS,
     ATT,
@@ -53,6 +53,7 @@ COVARIANCE_PERIOD_S = 0.02
 _ATT_ACCEL_BIAS = np.r_[ATT, ACCEL_BIAS]
 _EYE3 = np.eye(3)
 _GPS_ROWS = range(0, 6)  # rows of the stacked measurement: GPS position, GPS velocity, baro, mag
+_HORIZONTAL = slice(0, 2)
 _BARO_ROW = 6
 _MAG_ROW = 7
 _N_ROWS = 8
@@ -92,13 +93,19 @@ class NavigationEkf:
     Call :meth:`predict` with every IMU sample and :meth:`fuse` with the other sensors' samples that
     arrived with it (same simulated clock); ``fuse_gps``, ``fuse_baro`` and ``fuse_mag`` fuse one
     each. The filter first aligns on the ground (the vehicle at rest for ``EKF_ALIGN_T``), then
-    resets position and velocity to the first 3D GPS fix.
+    resets position and velocity to the first 3D GPS fix. ``EKF_HGT_REF`` chooses the height
+    reference: with the barometer (the default) the height starts at 0 where the filter aligned and
+    follows the barometer, GPS altitude is not fused and resets keep the height (the first fix and a
+    GPS reset set the horizontal position only); with GPS, GPS altitude is fused into the height
+    like the horizontal position, and the barometer's offset is estimated against it.
     ``config`` is read at construction: changed parameters take effect in a new filter.
     """
 
     def __init__(self, config: EkfConfig | None = None) -> None:
         self.config = config if config is not None else EkfConfig()
         cfg = self.config
+        self._baro_height = cfg.height_ref == HeightReference.BARO
+        self._gps_pos_rows = (0, 1) if self._baro_height else (0, 1, 2)
         self._kf = _ErrorStateFilter(dim_x=N_ERROR, dim_z=6)
         self._kf.x = np.zeros(N_ERROR)
         self._kf.F = np.eye(N_ERROR)
@@ -247,10 +254,10 @@ class NavigationEkf:
         innov[3:6] -= nom.vel_ned_mps
         gates = self._gps_gates
         ratios = [innovation_test_ratio(innov[i], p_mat[i, i] + var[i], gates[i]) for i in _GPS_ROWS]
-        pos_ok = self._gps_pos.record(t, max(ratios[0:3]))
+        pos_ok = self._gps_pos.record(t, max(ratios[i] for i in self._gps_pos_rows))
         vel_ok = self._gps_vel.record(t, max(ratios[3:6]))
         if pos_ok:
-            self._rows.extend((0, 1, 2))
+            self._rows.extend(self._gps_pos_rows)
         elif self._gps_pos.since_fused_s(t) > cfg.no_aid_timeout_s:
             self._reset_position(gps)
             pos_ok = True
@@ -429,6 +436,8 @@ class NavigationEkf:
         self._nominal.quat_wxyz[:] = alignment.quat_wxyz
         p_mat = np.zeros((N_ERROR, N_ERROR))
         p_mat[POS, POS] = np.eye(3) * UNAIDED_POS_STD_M**2
+        if self._baro_height:  # down = 0 here defines the frame: only the first baro sample's noise
+            p_mat[2, 2] = self._baro_var
         p_mat[VEL, VEL] = np.eye(3) * UNAIDED_VEL_STD_MPS**2
         p_mat[np.ix_(_ATT_ACCEL_BIAS, _ATT_ACCEL_BIAS)] = alignment.att_accel_bias_cov
         p_mat[GYRO_BIAS, GYRO_BIAS] = np.eye(3) * cfg.gyro_bias_init_rps**2
@@ -485,9 +494,14 @@ class NavigationEkf:
         dx[:] = 0.0
 
     def _reset_position(self, gps: GpsSample) -> None:
-        self._nominal.pos_ned_m[:] = gps.pos_ned_m
-        self._reset_block(POS, self._gps_var[0:3])
-        self._baro_offset_initialised = False  # the height moved: re-reference the baro
+        """Position to the fix: horizontally only with the barometer as height reference."""
+        if self._baro_height:
+            self._nominal.pos_ned_m[_HORIZONTAL] = gps.pos_ned_m[_HORIZONTAL]
+            self._reset_block(_HORIZONTAL, self._gps_var[_HORIZONTAL])
+        else:
+            self._nominal.pos_ned_m[:] = gps.pos_ned_m
+            self._reset_block(POS, self._gps_var[0:3])
+            self._baro_offset_initialised = False  # the height moved: re-reference the baro
         self._pos_resets += 1
         self._gps_pos.mark_fused(gps.time_us)
 

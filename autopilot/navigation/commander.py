@@ -23,19 +23,21 @@ from autopilot.navigation.events import (
     ArmedChanged,
     CommandOutcome,
     Event,
+    HomeSet,
     ModeChanged,
     Result,
     Severity,
     StatusText,
 )
 from autopilot.navigation.land_detector import LandDetector, LandPhase
-from autopilot.navigation.mission_executor import Home, MissionExecutor, MissionState
+from autopilot.navigation.mission_executor import MissionExecutor, MissionState
 from autopilot.navigation.modes import FlightMode
 from autopilot.navigation.offboard import OffboardSetpoint
 from autopilot.navigation.reference import MotionLimits, ReferenceQueue, SegmentKind, Vec3
 from autopilot.paramspec import specs_of
 from autopilot.topics import EstimatedState, MissionItem, ReferenceHorizon
-from flightkit.frames import euler_from_quat, geodetic_to_ned
+from flightkit.frames import euler_from_quat
+from flightkit.home import GeodeticPoint, Home
 
 _SPEED_SPEC = next(s for s in specs_of(NavigationConfig) if s.name == "MPC_XY_CRUISE")
 _TAKEOFF_SPEC = next(s for s in specs_of(NavigationConfig) if s.name == "MIS_TAKEOFF_ALT")
@@ -54,7 +56,9 @@ class Commander:
         self._mission = MissionExecutor(config, self._queue, self._events.append, self._set_limits)
         self._mode = modes.LOITER
         self._armed = False
+        self._origin: GeodeticPoint | None = None
         self._home: Home | None = None
+        self._home_given = False  # set by DO_SET_HOME to a location: kept at arming and launch
         self._t_s = 0.0
         self._pos: Vec3 = (0.0, 0.0, 0.0)
         self._prearm_reasons: tuple[str, ...] = tuple(
@@ -85,17 +89,41 @@ class Commander:
             self._detector.config = land_config
         self._refresh_limits()
 
-    def set_home(self, lat_deg: float, lon_deg: float, alt_m: float) -> None:
-        """Home (the NED origin): latitude, longitude (deg) and altitude (m AMSL)."""
-        if not all(math.isfinite(v) for v in (lat_deg, lon_deg, alt_m)):
-            raise ValueError("home must be finite")
-        self._home = (float(lat_deg), float(lon_deg), float(alt_m))
-        self._say(Severity.INFO, "Home position set")
+    def set_origin(self, origin: GeodeticPoint) -> None:
+        """Where the local NED frame's origin is on the earth (the estimator's, :mod:`autopilot.estimation.
+        origin`); its altitude may be refined as GPS averages. Home keeps its local position."""
+        self._origin = origin
+        if self._home is not None:
+            self._home = Home.at(origin, self._home.ned_m)
+
+    @property
+    def origin(self) -> GeodeticPoint | None:
+        """The local frame's origin, or None before :meth:`set_origin`."""
+        return self._origin
 
     @property
     def home(self) -> Home | None:
-        """(lat deg, lon deg, alt m AMSL), or None before :meth:`set_home`."""
+        """Home, or None until the estimate is first valid with an origin. Set again at arming and at
+        a mission launch from the ground (PX4), or by :meth:`set_home`."""
         return self._home
+
+    def set_home(
+        self, lat_deg: float | None = None, lon_deg: float = math.nan, alt_m: float = math.nan
+    ) -> CommandOutcome:
+        """DO_SET_HOME: home here (``lat_deg`` None), or at a location (deg, m AMSL) that arming keeps."""
+        if self._origin is None:
+            return self._refuse("TEMPORARILY_REJECTED", "Home refused: no position yet")
+        if lat_deg is None:
+            self._home_given = False
+            self._set_home_here()
+            return ACCEPTED
+        finite = all(math.isfinite(v) for v in (lat_deg, lon_deg, alt_m))
+        if not finite or abs(lat_deg) > 90.0 or abs(lon_deg) > 180.0:
+            return self._refuse("DENIED", "Home refused: bad position")
+        self._home_given = True
+        north, east, down = (float(v) for v in self._origin.ned_of(lat_deg, lon_deg, alt_m))
+        self._announce_home(Home.at(self._origin, (north, east, down)))
+        return ACCEPTED
 
     def offboard_setpoint(self, sp: OffboardSetpoint) -> None:
         """The newest setpoint of an offboard stream (SET_POSITION_TARGET_*): followed in OFFBOARD from
@@ -121,8 +149,11 @@ class Commander:
         self._offboard_signal = health.offboard_signal_ok
         p, v = state.pos_ned_m, state.vel_ned_mps
         self._pos = (float(p[0]), float(p[1]), float(p[2]))
+        if self._home is None and self._origin is not None and health.ekf_healthy:
+            self._set_home_here()
         self._prearm_reasons = tuple(prearm_failures(health, self._home is not None))
-        height_m = -self._pos[2] if health.ekf_healthy else math.nan
+        home = self._home
+        height_m = home.height_above_m(self._pos[2]) if health.ekf_healthy and home is not None else math.nan
         was_landed = self._detector.landed
         self._detector.update(
             time_us, float(v[2]), math.hypot(float(v[0]), float(v[1])), height_m, thrust_fraction
@@ -222,6 +253,8 @@ class Commander:
         self._armed = True
         self._events.append(ArmedChanged(True))
         self._say(Severity.INFO, "Armed")
+        if not self._home_given:
+            self._set_home_here()
         self._detector.reset()
         self._has_flown = False
         self._landed_since_s = None
@@ -278,8 +311,6 @@ class Commander:
             return self._refuse("DENIED", "Mode refused: no mission")
         if mode in (modes.LAND, modes.RTL) and (not self._armed or self._detector.landed):
             return self._refuse("TEMPORARILY_REJECTED", f"{mode.name} refused: not in air")
-        if mode == modes.RTL and self._home is None:
-            return self._refuse("TEMPORARILY_REJECTED", "RTL refused: no home position")
         if not self._armed:
             self._set_mode(mode)
         elif mode == modes.TAKEOFF:
@@ -333,8 +364,8 @@ class Commander:
 
         The vehicle holds in AUTO.LOITER, or stays in OFFBOARD if it is in OFFBOARD.
         """
-        if self._home is None:
-            return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: no home position")
+        if self._origin is None:
+            return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: no position yet")
         if not self._armed or self._detector.landed:
             return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: not in air")
         if self._ekf_failsafe:
@@ -345,10 +376,11 @@ class Commander:
             return self._refuse("DENIED", "Reposition refused: bad position")
         stop = self._queue.brake(self._t_s, self._limits)
         x, y, z = stop.end_ned
+        origin = self._origin
         if math.isfinite(lat_deg) and math.isfinite(lon_deg):
-            x, y, _ = (float(c) for c in geodetic_to_ned(lat_deg, lon_deg, 0.0, *self._home))
+            x, y, _ = (float(c) for c in origin.ned_of(lat_deg, lon_deg, origin.alt_m))
         if math.isfinite(alt_m):
-            z = -(alt_m - self._home[2])
+            z = -(alt_m - origin.alt_m)
         self._queue.extend(maneuvers.goto(stop.end_ned, (x, y, z), stop.end_s, self._limits))
         if self._mode != modes.OFFBOARD:
             self._set_mode(modes.LOITER)
@@ -388,6 +420,21 @@ class Commander:
 
     def _say(self, severity: Severity, text: str) -> None:
         self._events.append(StatusText(severity, text))
+
+    @property
+    def _home_down_m(self) -> float:
+        """Home's local down coordinate (m); the armed vehicle always has a home."""
+        return self._home.down_m if self._home is not None else 0.0
+
+    def _set_home_here(self) -> None:
+        """Home at the estimated position now (PX4: from the vehicle's own estimate)."""
+        assert self._origin is not None
+        self._announce_home(Home.at(self._origin, self._pos))
+
+    def _announce_home(self, home: Home) -> None:
+        self._home = home
+        self._events.append(HomeSet(home))
+        self._say(Severity.INFO, "Home position set")
 
     @staticmethod
     def _refuse(result: Result, reason: str) -> CommandOutcome:
@@ -438,7 +485,8 @@ class Commander:
     def _launch_takeoff(self, height_m: float) -> None:
         """Climb from the ground: in AUTO.TAKEOFF, or in OFFBOARD when the vehicle is in OFFBOARD."""
         self._queue.reset_hold(self._pos, self._t_s)
-        self._queue.extend(maneuvers.takeoff(self._pos, height_m, self._t_s, self._limits))
+        climb = maneuvers.takeoff(self._pos, self._home_down_m - height_m, self._t_s, self._limits)
+        self._queue.extend(climb)
         if self._mode == modes.OFFBOARD:
             self._guided_climb = True
             if self._offboard_signal:  # the stream's setpoint so far does not undo the climb
@@ -456,6 +504,8 @@ class Commander:
             self._pending_launch = None
         elif t_s >= launch_s - 1e-9:
             self._pending_launch = None
+            if not self._home_given:  # home where the climb starts: the same for every start in the cell
+                self._set_home_here()
             self._launch_mission(index, on_grid=False)
         else:
             self._hold_where_estimated(t_s, state)
@@ -485,7 +535,8 @@ class Commander:
             start_ned, start_s = stop.end_ned, stop.end_s
         self._set_mode(modes.MISSION)
         self._mission.set_current(index)
-        self._mission.start(start_s, start_ned, on_ground, self._home or (0.0, 0.0, 0.0), self._limits)
+        assert self._origin is not None and self._home is not None  # armed: both known
+        self._mission.start(start_s, start_ned, on_ground, self._origin, self._home, self._limits)
 
     def _enter_hold(self, mode: FlightMode) -> None:
         self._queue.brake(self._t_s, self._limits)
@@ -493,12 +544,17 @@ class Commander:
 
     def _enter_land(self) -> None:
         stop = self._queue.brake(self._t_s, self._limits)
-        self._queue.extend(maneuvers.land(stop.end_ned, stop.end_s, self._limits, self._config))
+        self._queue.extend(
+            maneuvers.land(stop.end_ned, stop.end_s, self._limits, self._config, self._home_down_m)
+        )
         self._set_mode(modes.LAND)
 
     def _enter_rtl(self) -> None:
         stop = self._queue.brake(self._t_s, self._limits)
-        self._queue.extend(maneuvers.return_to_launch(stop.end_ned, stop.end_s, self._limits, self._config))
+        home_ned = self._home.ned_m if self._home is not None else (0.0, 0.0, 0.0)
+        self._queue.extend(
+            maneuvers.return_to_launch(stop.end_ned, stop.end_s, self._limits, self._config, home_ned)
+        )
         self._set_mode(modes.RTL)
 
     def _disarm(self, why: str) -> None:
@@ -543,7 +599,7 @@ class Commander:
         elif action == DataLinkLossAction.HOLD:
             self._say(Severity.CRITICAL, "Failsafe: GCS link lost, holding")
             self._enter_hold(modes.LOITER)
-        elif action == DataLinkLossAction.RETURN and self._home is not None:
+        elif action == DataLinkLossAction.RETURN:
             self._say(Severity.CRITICAL, "Failsafe: GCS link lost, returning")
             if self._mode != modes.RTL:
                 self._enter_rtl()
@@ -578,7 +634,7 @@ class Commander:
         if not self._armed or self._guided_climb or sp is None or not self._offboard_signal:
             return
         if self._on_ground:
-            height_m = sp.climb_height_m()
+            height_m = sp.climb_height_m(self._home_down_m)
             if height_m is not None and sp != f.followed:  # a failed climb is not retried
                 self._launch_takeoff(height_m)
                 f.climb_launched = True

@@ -1,8 +1,8 @@
 """What the commander tells the outside: command outcomes and events the wiring turns into MAVLink.
 
 Events map to STATUSTEXT (:class:`StatusText`), MISSION_ITEM_REACHED (:class:`ItemReached`),
-MISSION_CURRENT (:class:`MissionCurrentChanged`) and an immediate HEARTBEAT (:class:`ModeChanged`,
-:class:`ArmedChanged`).
+MISSION_CURRENT (:class:`MissionCurrentChanged`), an immediate HEARTBEAT (:class:`ModeChanged`,
+:class:`ArmedChanged`) and an immediate HOME_POSITION (:class:`HomeSet`).
 """
 
 from __future__ import annotations
@@ -12,6 +12,8 @@ from enum import IntEnum
 from typing import Literal
 
 from pymavlink.dialects.v20 import common as mavlink
+
+from flightkit.home import Home
 
 Result = Literal["ACCEPTED", "DENIED", "TEMPORARILY_REJECTED", "FAILED"]
 
@@ -85,4 +87,11 @@ class ArmedChanged:
     armed: bool
 
 
-Event = StatusText | ItemReached | MissionCurrentChanged | ModeChanged | ArmedChanged
+@dataclass(frozen=True)
+class HomeSet:
+    """Home was set (from the origin's first fix, at arming, at a launch, or by DO_SET_HOME)."""
+
+    home: Home
+
+
+Event = StatusText | ItemReached | MissionCurrentChanged | ModeChanged | ArmedChanged | HomeSet

@@ -26,10 +26,7 @@ from autopilot.navigation.config import NavigationConfig
 from autopilot.navigation.events import Event, ItemReached, MissionCurrentChanged, Severity, StatusText
 from autopilot.navigation.reference import MotionLimits, ReferenceQueue, Segment, Vec3
 from autopilot.topics import MissionItem
-from flightkit.frames import geodetic_to_ned
-
-Home = tuple[float, float, float]
-"""(lat deg, lon deg, alt m AMSL)."""
+from flightkit.home import GeodeticPoint, Home
 
 SUPPORTED_COMMANDS = frozenset(
     {
@@ -78,13 +75,14 @@ class _Step:
             seg.start_s += delta_s
 
 
-def item_position_ned(item: MissionItem, prev_ned: Vec3, home: Home) -> Vec3:
-    """NED position of an item around home; a NaN latitude/longitude or altitude keeps ``prev_ned``'s."""
+def item_position_ned(item: MissionItem, prev_ned: Vec3, origin: GeodeticPoint, home: Home) -> Vec3:
+    """Local NED position of an item (frame origin ``origin``; a relative altitude is above ``home``);
+    a NaN latitude/longitude or altitude keeps ``prev_ned``'s."""
     x, y, z = prev_ned
     if math.isfinite(item.lat_deg) and math.isfinite(item.lon_deg):
-        x, y, _ = geodetic_to_ned(item.lat_deg, item.lon_deg, home[2], *home)
+        x, y, _ = origin.ned_of(item.lat_deg, item.lon_deg, origin.alt_m)
     if math.isfinite(item.alt_m):
-        z = -(item.alt_m if item.alt_relative else item.alt_m - home[2])
+        z = home.down_m - item.alt_m if item.alt_relative else -(item.alt_m - origin.alt_m)
     return (float(x), float(y), float(z))
 
 
@@ -122,7 +120,8 @@ class MissionExecutor:
         self._current = 0
         self._steps: list[_Step] = []
         self._i = 0
-        self._home: Home = (0.0, 0.0, 0.0)
+        self._origin = GeodeticPoint(0.0, 0.0, 0.0)
+        self._home = Home(0.0, 0.0, 0.0)
 
     @property
     def current_seq(self) -> int:
@@ -161,10 +160,12 @@ class MissionExecutor:
             self._set_state(MissionState.PAUSED)
 
     def start(
-        self, start_s: float, from_ned: Vec3, on_ground: bool, home: Home, limits: MotionLimits
+        self, start_s: float, from_ned: Vec3, on_ground: bool, origin: GeodeticPoint, home: Home,
+        limits: MotionLimits,
     ) -> None:
-        """Plan from the current item at rest at ``from_ned`` and append the plan to the queue."""
-        self._home = home
+        """Plan from the current item at rest at ``from_ned`` and append the plan to the queue (positions
+        around the local frame's ``origin``, relative altitudes above ``home``)."""
+        self._origin, self._home = origin, home
         self._steps = self._plan(self._current, start_s, from_ned, on_ground, limits)
         self._i = 0
         self._queue.extend([seg for step in self._steps for seg in step.segments])
@@ -252,19 +253,21 @@ class MissionExecutor:
                 limits = speed_change_limits(item, limits, c)
                 step.limits_after = limits
             elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
-                height_m = -item_position_ned(item, (0.0, 0.0, -c.takeoff_alt_m), self._home)[2]
-                target = item_position_ned(item, pos, self._home)[:2] + (-height_m,)  # NaN lat/lon: here
+                default_ned = (0.0, 0.0, self._home.down_m - c.takeoff_alt_m)
+                down_m = item_position_ned(item, default_ned, self._origin, self._home)[2]
+                # a NaN latitude/longitude: climb here
+                target = item_position_ned(item, pos, self._origin, self._home)[:2] + (down_m,)
                 if climb_needed:  # climb where it stands, then over the item's position (as PX4)
-                    segments = maneuvers.takeoff(pos, height_m, t_s, limits)
+                    segments = maneuvers.takeoff(pos, down_m, t_s, limits)
                     segments += maneuvers.goto(segments[-1].end_ned, target, segments[-1].end_s, limits)
                     climb_needed = False
                 else:
                     segments = maneuvers.goto(pos, target, t_s, limits)
                 step.target_ned, step.acc_rad_m = target, c.acceptance_radius_m
             elif cmd in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME):
-                target = item_position_ned(item, pos, self._home)
+                target = item_position_ned(item, pos, self._origin, self._home)
                 if climb_needed:
-                    segments = maneuvers.takeoff(pos, -target[2], t_s, limits)
+                    segments = maneuvers.takeoff(pos, target[2], t_s, limits)
                     climb_needed = False
                 start = segments[-1] if segments else None
                 segments += maneuvers.goto(
@@ -276,14 +279,15 @@ class MissionExecutor:
                 step.hold_s = max(item.params[0], 0.0) if math.isfinite(item.params[0]) else 0.0
             elif cmd in (mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH):
                 if climb_needed:
-                    segments = maneuvers.takeoff(pos, c.takeoff_alt_m, t_s, limits)
+                    segments = maneuvers.takeoff(pos, self._home.down_m - c.takeoff_alt_m, t_s, limits)
                 here, t0_s = (segments[-1].end_ned, segments[-1].end_s) if segments else (pos, t_s)
                 if cmd == mavlink.MAV_CMD_NAV_LAND:
-                    above = item_position_ned(item, here, self._home)[:2] + (here[2],)
+                    above = item_position_ned(item, here, self._origin, self._home)[:2] + (here[2],)
                     leg = maneuvers.goto(here, above, t0_s, limits)
-                    segments += leg + maneuvers.land(leg[-1].end_ned, leg[-1].end_s, limits, c)
+                    descent = maneuvers.land(leg[-1].end_ned, leg[-1].end_s, limits, c, self._home.down_m)
+                    segments += leg + descent
                 else:
-                    segments += maneuvers.return_to_launch(here, t0_s, limits, c)
+                    segments += maneuvers.return_to_launch(here, t0_s, limits, c, self._home.ned_m)
                 step.landing = True
             else:
                 self._emit(StatusText(Severity.WARNING, f"Mission item {item.seq}: command {cmd} skipped"))

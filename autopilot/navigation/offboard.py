@@ -73,11 +73,11 @@ class OffboardSetpoint:
         """All three positions and no velocity."""
         return None not in self.pos_ned_m and all(v is None for v in self.vel_ned_mps)
 
-    def climb_height_m(self) -> float | None:
-        """Height above home to climb to from the ground (position setpoints at least
-        :data:`CLIMB_MIN_M` up), else None."""
+    def climb_height_m(self, home_down_m: float) -> float | None:
+        """Height above home (local down ``home_down_m``) to climb to from the ground (position
+        setpoints at least :data:`CLIMB_MIN_M` up), else None."""
         z = self.pos_ned_m[2]
-        return -z if z is not None and -z >= CLIMB_MIN_M else None
+        return home_down_m - z if z is not None and home_down_m - z >= CLIMB_MIN_M else None
 
 
 def is_jump(sp: OffboardSetpoint, reference_ned: Vec3) -> bool:

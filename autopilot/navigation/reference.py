@@ -123,11 +123,11 @@ def leg_segment(
 
 
 def descent_segment(
-    start_ned: Vec3, start_s: float, limits: MotionLimits, land_speed_mps: float, slow_height_m: float
+    start_ned: Vec3, start_s: float, limits: MotionLimits, land_speed_mps: float, slow_down_m: float
 ) -> Segment:
-    """Landing descent from rest: down at ``limits.speed_down_mps`` while above ``slow_height_m`` (above
-    home), slowing so that it reaches ``land_speed_mps`` there, then a crawl at land speed that never
-    ends (the land detector ends it)."""
+    """Landing descent from rest: down at ``limits.speed_down_mps`` while above the local down
+    coordinate ``slow_down_m``, slowing so that it reaches ``land_speed_mps`` there, then a crawl at
+    land speed that never ends (the land detector ends it)."""
     down: Vec3 = (0.0, 0.0, 1.0)
     _, a, j = limits.along(down)
     fast_mps = limits.speed_down_mps
@@ -137,7 +137,7 @@ def descent_segment(
         up_phases = velocity_change(0.0, 0.0, fast_mps, a, j)
         slow_phases = velocity_change(fast_mps, 0.0, land_speed_mps, a, j)
         ramps_m = Profile1D(up_phases).end_s_m + Profile1D(slow_phases, fast_mps).end_s_m
-        fast_m = (-start_ned[2] - slow_height_m) - ramps_m
+        fast_m = (slow_down_m - start_ned[2]) - ramps_m
         if fast_m >= 0.0:
             phases = [*up_phases, (fast_m / fast_mps, 0.0), *slow_phases]
     return Segment(SegmentKind.DESCENT, start_s, tuple(map(float, start_ned)), down, Profile1D(phases))

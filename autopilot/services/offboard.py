@@ -1,11 +1,12 @@
 """Offboard setpoint streams: SET_POSITION_TARGET_LOCAL_NED and SET_POSITION_TARGET_GLOBAL_INT.
 
 Each message becomes an :class:`~autopilot.navigation.offboard.OffboardSetpoint` in the local frame
-(NED m around home) for the commander, which follows it in OFFBOARD. Frames, as the MAV_FRAME
+(NED m around the local origin) for the commander, which follows it in OFFBOARD. Frames, as the MAV_FRAME
 definitions describe them (PX4 takes only LOCAL_NED and BODY_NED):
 
-- LOCAL_NED: around home; LOCAL_OFFSET_NED: positions around the vehicle;
-- BODY_NED: velocities turned by the vehicle's heading (positions around home), BODY_OFFSET_NED:
+- LOCAL_NED: around the local origin (LOCAL_POSITION_NED's frame); LOCAL_OFFSET_NED: positions
+  around the vehicle;
+- BODY_NED: velocities turned by the vehicle's heading (positions around the origin), BODY_OFFSET_NED:
   positions around the vehicle turned by the heading, and velocities turned by it (a horizontal axis
   left free next to one that is set counts as 0 before turning);
 - GLOBAL and GLOBAL_INT (altitude AMSL), GLOBAL_RELATIVE_ALT and GLOBAL_RELATIVE_ALT_INT (above
@@ -30,7 +31,8 @@ from autopilot.paramspec import param
 from autopilot.services.links import LinkSet
 from autopilot.services.statustext import StatusText
 from autopilot.topics import EstimatedState
-from flightkit.frames import euler_from_quat, geodetic_to_ned
+from flightkit.frames import euler_from_quat
+from flightkit.home import GeodeticPoint, Home
 from flightkit.transport import MavlinkUdp, mavlink
 
 _POS_BITS = (
@@ -116,17 +118,20 @@ def local_setpoint(
 
 
 def global_setpoint(
-    msg: mavlink.MAVLink_set_position_target_global_int_message, home: tuple[float, float, float] | None
+    msg: mavlink.MAVLink_set_position_target_global_int_message, origin: GeodeticPoint | None,
+    home: Home | None,
 ) -> OffboardSetpoint | str:
-    """The setpoint of a SET_POSITION_TARGET_GLOBAL_INT, or why it cannot be followed."""
+    """The setpoint of a SET_POSITION_TARGET_GLOBAL_INT (around the local frame's ``origin``, relative
+    altitudes above ``home``), or why it cannot be followed."""
     frame, mask = msg.coordinate_frame, msg.type_mask
     if frame not in _GLOBAL_FRAMES:
         return f"frame {frame} not supported"
-    if home is None:
+    if origin is None or home is None:
         return "no home position"
     lat_deg, lon_deg = msg.lat_int * 1e-7, msg.lon_int * 1e-7
-    alt_amsl_m = msg.alt + (home[2] if frame in _RELATIVE_FRAMES else 0.0)
-    north, east, down = (float(v) for v in geodetic_to_ned(lat_deg, lon_deg, alt_amsl_m, *home))
+    north, east, down = (float(v) for v in origin.ned_of(lat_deg, lon_deg, msg.alt))
+    if frame in _RELATIVE_FRAMES:
+        down = home.down_m - msg.alt
     horizontal_ignored = mask & (_POS_BITS[0] | _POS_BITS[1])
     pos = _set(
         (math.nan, math.nan, down) if horizontal_ignored else (north, east, down),
@@ -170,7 +175,7 @@ class OffboardServer:
         self._take(local_setpoint(msg, self.estimate()), link)
 
     def _on_global(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:
-        self._take(global_setpoint(msg, self.commander.home), link)
+        self._take(global_setpoint(msg, self.commander.origin, self.commander.home), link)
 
     def _take(self, sp: OffboardSetpoint | str, link: MavlinkUdp) -> None:
         if isinstance(sp, OffboardSetpoint) and sp.empty:

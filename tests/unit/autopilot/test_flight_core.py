@@ -10,7 +10,7 @@ import pytest
 from autopilot.app import CONFIG_CLASSES
 from autopilot.flight import FlightCore
 from autopilot.paramspec import specs_of
-from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
+from autopilot.topics import BaroSample, GnssFix, ImuSample, MagSample
 from flightkit.airframe import load_airframe
 from flightkit.frames import GRAVITY_MPS2
 
@@ -33,7 +33,7 @@ def _run_at_rest(core: FlightCore, start_us: int, frames: int) -> list[tuple[flo
     for k in range(frames):
         t = start_us + k * FRAME_US
         if k % 25 == 0:
-            core.on_gps(GpsSample(t, np.zeros(3), np.zeros(3), 0.5, 0.8, 3, 12))
+            core.on_gps(GnssFix(t, *HOME, np.zeros(3), 0.5, 0.8, 3, 12))
         imu = ImuSample(t, np.array([0.0, 0.0, -GRAVITY_MPS2]), np.zeros(3))
         baro = BaroSample(t, HOME[2]) if k % 5 == 0 else None
         mag = MagSample(t, FIELD_NED_GAUSS.copy()) if k % 5 == 0 else None
@@ -45,7 +45,6 @@ def _run_at_rest(core: FlightCore, start_us: int, frames: int) -> list[tuple[flo
 @pytest.fixture
 def aligned_core() -> FlightCore:
     core = FlightCore(_defaults(), load_airframe())
-    core.commander.set_home(*HOME)
     _run_at_rest(core, 0, 2500)  # 10 s: aligned, origin fixed, pre-arm checks pass
     return core
 

@@ -15,6 +15,7 @@ from autopilot.navigation.config import NavigationConfig
 from autopilot.navigation.events import Event, ItemReached, StatusText
 from autopilot.topics import EstimatedState, MissionItem
 from flightkit.frames import GRAVITY_MPS2, ned_to_geodetic
+from flightkit.home import GeodeticPoint
 
 HOME = (47.397742, 8.545594, 488.0)
 HEALTHY = VehicleHealth(ekf_healthy=True, gps_fix_ok=True, sensors_present=True, gcs_link_ok=True)
@@ -123,7 +124,7 @@ def make_vehicle() -> Callable[..., IdealVehicle]:
 
     def make(**overrides: float) -> IdealVehicle:
         commander = Commander(dataclasses.replace(NavigationConfig(), **overrides))
-        commander.set_home(*HOME)
+        commander.set_origin(GeodeticPoint(*HOME))
         vehicle = IdealVehicle(commander)
         vehicle.step()
         vehicle.events.clear()

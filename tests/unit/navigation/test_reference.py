@@ -83,7 +83,7 @@ def test_diagonal_leg_respects_each_axis_limit() -> None:
 def test_takeoff_profile_is_fast_monotone_and_never_overshoots() -> None:
     # GIVEN the default takeoff to MIS_TAKEOFF_ALT = 5 m
     target_m = CONFIG.takeoff_alt_m
-    (climb,) = maneuvers.takeoff((0.0, 0.0, 0.0), target_m, 0.0, LIMITS)
+    (climb,) = maneuvers.takeoff((0.0, 0.0, 0.0), -target_m, 0.0, LIMITS)
     ts = np.arange(0.0, climb.end_s + 1.0, DT_S)
     height = np.array([-climb.sample(t)[0][2] for t in ts])
     climb_rate = np.array([-climb.sample(t)[1][2] for t in ts])
@@ -116,7 +116,7 @@ def test_takeoff_acceleration_is_feasible_for_the_airframe() -> None:
 
 def test_landing_descent_slows_to_land_speed_and_crawls_on() -> None:
     # GIVEN a landing from 10 m
-    (descent,) = maneuvers.land((3.0, 4.0, -10.0), 0.0, LIMITS, CONFIG)
+    (descent,) = maneuvers.land((3.0, 4.0, -10.0), 0.0, LIMITS, CONFIG, 0.0)
     ts = np.arange(0.0, 30.0, 0.01)
     pos = np.array([descent.sample(t)[0] for t in ts])
     sink = np.array([descent.sample(t)[1][2] for t in ts])
