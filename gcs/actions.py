@@ -10,6 +10,7 @@ import asyncio
 import time
 from pathlib import Path
 
+from flightkit.home import home_from_message
 from gcs.client import GcsError, GcsTimeoutError, MissionItem, Vehicle
 from gcs.client.errors import enum_name
 from gcs.client.modes import FlightMode
@@ -20,7 +21,6 @@ from gcs.client.telemetry import (
     MissionProgress,
     from_global_position,
     from_heartbeat,
-    from_home,
     from_local_position,
     from_mission_current,
     from_sys_status,
@@ -62,7 +62,7 @@ def status_lines(vehicle: Vehicle) -> list[str]:
             f"velocity {p.vn_mps:.2f} {p.ve_mps:.2f} {p.vd_mps:.2f} m/s  t {p.time_s:.1f} s"
         )
     if "HOME_POSITION" in latest:
-        h = from_home(latest["HOME_POSITION"])
+        h = home_from_message(latest["HOME_POSITION"])
         lines.append(f"home      {h.lat_deg:.7f}, {h.lon_deg:.7f}, {h.alt_amsl_m:.2f} m AMSL")
     if "MISSION_CURRENT" in latest:
         m = from_mission_current(latest["MISSION_CURRENT"])

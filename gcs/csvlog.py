@@ -1,7 +1,12 @@
 """``telemetry.csv``: one time series on simulated time, resampled at a fixed rate (zero-order hold).
 
-Truth comes from the relayed HIL_STATE_QUATERNION (position from lat/lon/alt around HOME_POSITION),
-the estimate from LOCAL_POSITION_NED + ATTITUDE, the reference from POSITION_TARGET_LOCAL_NED, the
+Truth comes from the relayed HIL_STATE_QUATERNION, its position around the true takeoff point (the
+truth at the latest arming; before the first arming, where the vehicle first stood), the estimate from
+LOCAL_POSITION_NED + ATTITUDE and the reference from POSITION_TARGET_LOCAL_NED, their positions around
+home (HOME_POSITION's x/y/z in the vehicle's local frame; NaN before the first HOME_POSITION), so that
+"5 m up" reads the same in all three. ``home_error_*``: HOME_POSITION (its latitude, longitude and
+altitude) minus the true takeoff point, NED; an estimate minus the truth in the vehicle's own frame is
+``est − truth + home_error``. The
 controller output from ATTITUDE_TARGET, the motors from SERVO_OUTPUT_RAW, armed / mode / mission
 item / landed state / flight phase from HEARTBEAT, MISSION_CURRENT and EXTENDED_SYS_STATE, and the MPC's
 solve failures and fallbacks (totals since the autopilot started) from NAMED_VALUE_INT ``MPC_FAIL`` and
@@ -27,7 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from flightkit.frames import euler_from_quat, geodetic_to_ned
+from flightkit.frames import euler_from_quat
+from flightkit.home import GeodeticPoint, Home, home_from_message
 from flightkit.transport import mavlink
 from gcs.client.errors import enum_name
 from gcs.client.modes import FlightMode
@@ -44,6 +50,8 @@ STATE_COLUMNS = (
     "{}_r_radps",
 )
 TEXT_COLUMNS = ("landed_state", "mode", "phase")
+HOME_ERROR_COLUMNS = tuple(f"home_error_{a}_m" for a in AXES)
+"""HOME_POSITION minus the true takeoff point, NED (m)."""
 NAMED_COUNTER_COLUMNS = {"MPC_FAIL": "mpc_solve_failures", "MPC_FALLBK": "mpc_fallbacks"}
 """NAMED_VALUE_INT name -> the column holding its latest value."""
 SAMPLE_TIME_COLUMNS = ("truth_time_s", "est_pos_time_s", "est_att_time_s", "ref_time_s")
@@ -61,6 +69,7 @@ COLUMNS = (
     "sp_q_radps",
     "sp_r_radps",
     "sp_thrust_norm",
+    *HOME_ERROR_COLUMNS,
     *(f"motor{i}_pwm_us" for i in range(1, 5)),
     "armed",
     "mission_seq",
@@ -87,7 +96,9 @@ class TelemetryCsv:
         self._period_us = round(1e6 / rate_hz)
         self._values: dict[str, object] = dict.fromkeys(COLUMNS, _NAN)
         self._values.update(armed=0, mission_seq=-1, landed_state="", mode="", phase="ground")
-        self._home: tuple[float, float, float] | None = None
+        self._home: Home | None = None
+        self._takeoff: GeodeticPoint | None = None  # the true takeoff point
+        self._truth: GeodeticPoint | None = None  # the newest true position
         self._sysid: int | None = None
         self._was_armed = False
         self._now_us: int | None = None
@@ -150,9 +161,12 @@ class TelemetryCsv:
     def _on_truth(self, msg: mavlink.MAVLink_message) -> None:
         self._advance(msg.time_usec)
         self._values["truth_time_s"] = msg.time_usec / 1e6
-        if self._home is not None:
-            pos = geodetic_to_ned(msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1e3, *self._home)
-            self._set_state("truth", (float(pos[0]), float(pos[1]), float(pos[2])), 0)
+        self._truth = GeodeticPoint(msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1e3)
+        if self._takeoff is None:
+            self._set_takeoff(self._truth)
+        assert self._takeoff is not None
+        pos = self._takeoff.ned_of(*self._truth.astuple())
+        self._set_state("truth", (float(pos[0]), float(pos[1]), float(pos[2])), 0)
         roll, pitch, yaw = euler_from_quat(msg.attitude_quaternion)
         state = (msg.vx / 100, msg.vy / 100, msg.vz / 100, roll, pitch, yaw)
         self._set_state("truth", (*state, msg.rollspeed, msg.pitchspeed, msg.yawspeed), 3)
@@ -160,7 +174,8 @@ class TelemetryCsv:
     def _on_local_position(self, msg: mavlink.MAVLink_message) -> None:
         self._advance(msg.time_boot_ms * 1000)
         self._values["est_pos_time_s"] = msg.time_boot_ms / 1e3
-        self._set_state("est", (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz), 0)
+        north, east, down = self._around_home(msg.x, msg.y, msg.z)
+        self._set_state("est", (north, east, down, msg.vx, msg.vy, msg.vz), 0)
 
     def _on_attitude(self, msg: mavlink.MAVLink_message) -> None:
         self._advance(msg.time_boot_ms * 1000)
@@ -172,7 +187,8 @@ class TelemetryCsv:
         self._advance(msg.time_boot_ms * 1000)
         self._values["ref_time_s"] = msg.time_boot_ms / 1e3
         mask = msg.type_mask
-        fields = (("ref_n_m", msg.x), ("ref_e_m", msg.y), ("ref_d_m", msg.z))
+        north, east, down = self._around_home(msg.x, msg.y, msg.z)
+        fields = (("ref_n_m", north), ("ref_e_m", east), ("ref_d_m", down))
         fields += (("ref_vn_mps", msg.vx), ("ref_ve_mps", msg.vy), ("ref_vd_mps", msg.vz))
         for bit, (name, value) in enumerate(fields):
             self._values[name] = _NAN if mask & (1 << bit) else value
@@ -196,6 +212,8 @@ class TelemetryCsv:
         if msg.type == mavlink.MAV_TYPE_GCS:
             return
         armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        if armed and not self._values["armed"] and self._truth is not None:
+            self._set_takeoff(self._truth)  # the true takeoff point: where the vehicle stands at arming
         self._was_armed |= armed
         self._values["armed"] = int(armed)
         self._values["mode"] = str(FlightMode.from_custom_mode(msg.custom_mode))
@@ -216,7 +234,26 @@ class TelemetryCsv:
             self._values[column] = msg.value
 
     def _on_home(self, msg: mavlink.MAVLink_message) -> None:
-        self._home = (msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)
+        self._home = home_from_message(msg)
+        self._update_home_error()
+
+    def _set_takeoff(self, point: GeodeticPoint) -> None:
+        self._takeoff = point
+        self._update_home_error()
+
+    def _update_home_error(self) -> None:
+        if self._home is None or self._takeoff is None:
+            return
+        error = self._takeoff.ned_of(*self._home.point.astuple())
+        for name, value in zip(HOME_ERROR_COLUMNS, error, strict=True):
+            self._values[name] = float(value)
+
+    def _around_home(self, north_m: float, east_m: float, down_m: float) -> tuple[float, float, float]:
+        """A local NED position (m) around home; NaN before the first HOME_POSITION."""
+        home = self._home
+        if home is None:
+            return (_NAN, _NAN, _NAN)
+        return (north_m - home.north_m, east_m - home.east_m, down_m - home.down_m)
 
     def _update_phase(self) -> None:
         seq = int(self._values["mission_seq"])  # type: ignore[call-overload]

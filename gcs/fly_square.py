@@ -17,11 +17,12 @@ from pathlib import Path
 from typing import Any
 
 from flightkit.addresses import AddressError
+from flightkit.home import Home, home_from_message
 from flightkit.transport import mavlink
 from gcs.client import CommandDeniedError, FlightFailedError, GcsError, GcsTimeoutError, ParamError, Vehicle
 from gcs.client.connection import Listener
 from gcs.client.errors import MissionMismatchError
-from gcs.client.telemetry import Home, from_home, from_sys_status
+from gcs.client.telemetry import from_sys_status
 from gcs.csvlog import TelemetryCsv, read_flight_csv
 from gcs.metrics import flight_metrics
 from gcs.monitor import FlightMonitor
@@ -65,14 +66,14 @@ class SquareOptions:
 
 
 async def _wait_home(vehicle: Vehicle) -> Home:
-    """The vehicle's home (the NED origin); asked for every few seconds until it comes."""
+    """The vehicle's home; asked for every few seconds until it comes."""
     with vehicle.connection.subscribe("HOME_POSITION") as inbox:
         latest = vehicle.connection.latest.get("HOME_POSITION")
         if latest is not None:
-            return from_home(latest)
+            return home_from_message(latest)
         while True:
             try:
-                return from_home(await inbox.get(HOME_REQUEST_AFTER_S))
+                return home_from_message(await inbox.get(HOME_REQUEST_AFTER_S))
             except GcsTimeoutError:
                 pass
             try:

@@ -1,13 +1,17 @@
 """Flight metrics of one square flight, computed from ``telemetry.csv`` (on truth unless named ``est_``).
 
+Truth is around the true takeoff point (where the vehicle truly stood at arming), the estimate and
+the reference around home (HOME_POSITION), as the CSV holds them: "5 m up" is 5 m above the ground
+the vehicle left for the truth, and above the vehicle's own home for the estimate.
+
 Definitions (docs/gcs.md has the long form). Every message is counted once, at the simulated time it
 was sampled (the CSV's ``*_time_s`` columns), however many rows held it:
 
-- takeoff step response on true altitude above home, from liftoff (0.1 m above the altitude at arming)
-  to the start of the landing: rise time to 95 % of the takeoff altitude, overshoot in % of it,
-  settling time into a band of ±2 % / ±5 % of it (``None`` if it does not stay in); threshold
-  crossings are interpolated between samples. ``est_takeoff_*``: the same on the estimated altitude
-  (what the controller saw);
+- takeoff step response on the true height above the takeoff point, from liftoff (0.1 m above the
+  altitude at arming) to the start of the landing: rise time to 95 % of the takeoff altitude,
+  overshoot in % of it, settling time into a band of ±2 % / ±5 % of it (``None`` if it does not
+  stay in); threshold crossings are interpolated between samples. ``est_takeoff_*``: the same on
+  the estimated height above home (what the controller saw);
 - cross-track error: horizontal distance to the square path (the closed polyline of its corners),
   over the leg phases only (takeoff and landing left out); ``straight`` leaves out samples within
   1.5 m of a corner, ``full`` keeps them. ``est_ref_lateral_*``: the estimate's distance from the
@@ -16,8 +20,10 @@ was sampled (the CSV's ``*_time_s`` columns), however many rows held it:
 - altitude RMSE over the legs against the takeoff altitude (truth and estimate);
 - control activity: RMS of the true roll and pitch rate on the straight legs (flying straight at
   constant speed needs none: this is how much the vehicle is jostled to hold the line);
-- EKF error: estimated minus true position (3-D, horizontal, vertical) and the attitude error angle,
-  while armed, with the truth interpolated to each estimate's own sample time;
+- EKF error: estimated minus true position in the vehicle's frame (3-D, horizontal, vertical) and the
+  attitude error angle, while armed, with the truth interpolated to each estimate's own sample time;
+- home error: HOME_POSITION minus the true takeoff point as the flight ended (the home it flew
+  around), horizontal distance and vertical (+: home above the ground the vehicle stood on);
 - MPC health: the autopilot's totals of QPs not solved (``mpc_solve_failures``) and of steps the PID
   flew instead (``mpc_fallbacks``), the last values the log received (None if it received none).
 
@@ -32,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightkit.frames import quat_from_euler
-from gcs.csvlog import AXES, FlightLog
+from gcs.csvlog import AXES, HOME_ERROR_COLUMNS, FlightLog
 
 TAKEOFF_PHASE = "takeoff"
 LEG_PHASES = ("leg1", "leg2", "leg3", "leg4")
@@ -70,6 +76,8 @@ METRICS: tuple[Metric, ...] = (
     Metric("ekf_pos_horizontal_rmse_m", "EKF horizontal position error RMSE (m)"),
     Metric("ekf_pos_vertical_rmse_m", "EKF vertical position error RMSE (m)"),
     Metric("ekf_att_rmse_deg", "EKF attitude error RMSE (°)"),
+    Metric("home_error_horizontal_m", "home − true takeoff point, horizontal (m)"),
+    Metric("home_error_vertical_m", "home − true takeoff point, vertical, + up (m)"),
     Metric("est_cross_track_straight_rmse_m", "cross-track RMSE, straight legs, on the estimate (m)"),
     Metric("est_cross_track_straight_max_m", "cross-track max, straight legs, on the estimate (m)"),
     Metric("est_ref_lateral_straight_rmse_m", "estimate − reference across the leg, RMSE, straight legs (m)"),
@@ -295,7 +303,11 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
     lateral = _lateral_error_m(log, est, corners)[on_legs_est][est_straight]
 
     armed_est = armed[est.rows]
-    pos_err = est.values[armed_est] - interpolate_at(est.time_s[armed_est], truth.time_s, truth.values)
+    # in the vehicle's frame: est − truth + (home − takeoff); a log without the home error counts it 0
+    home_err = np.nan_to_num(_values_at(log, est.rows, list(HOME_ERROR_COLUMNS))[armed_est])
+    truth_at_est = interpolate_at(est.time_s[armed_est], truth.time_s, truth.values)
+    pos_err = est.values[armed_est] - truth_at_est + home_err
+    home_horizontal_m, home_vertical_m = _home_error_m(log, armed)
     att_err = _attitude_error_rad(log, truth)
     armed_times = log.time_s[armed]
     return {
@@ -315,6 +327,8 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
         "ekf_pos_horizontal_rmse_m": rms(np.linalg.norm(pos_err[:, :2], axis=1)),
         "ekf_pos_vertical_rmse_m": rms(pos_err[:, 2]),
         "ekf_att_rmse_deg": _deg(rms(att_err)),
+        "home_error_horizontal_m": home_horizontal_m,
+        "home_error_vertical_m": home_vertical_m,
         "est_cross_track_straight_rmse_m": rms(est_xte[est_straight]),
         "est_cross_track_straight_max_m": peak(est_xte[est_straight]),
         "est_ref_lateral_straight_rmse_m": rms(lateral),
@@ -338,6 +352,17 @@ def _attitude_error_rad(log: FlightLog, truth: Samples) -> np.ndarray:
     armed = log["armed"][est.rows] == 1
     truth_q = interpolate_quats(est.time_s[armed], truth.time_s, attitude_quats(truth_euler))
     return angle_between_rad(attitude_quats(est.values[armed]), truth_q)
+
+
+def _home_error_m(log: FlightLog, armed: np.ndarray) -> tuple[float | None, float | None]:
+    """(horizontal, vertical + up) HOME_POSITION minus the true takeoff point at the last armed row."""
+    last = np.nonzero(armed)[0][-1:]
+    if last.size == 0:
+        return None, None
+    north, east, down = _values_at(log, last, list(HOME_ERROR_COLUMNS))[0]
+    if not math.isfinite(down):
+        return None, None
+    return float(math.hypot(north, east)), -float(down)
 
 
 def _deg(value_rad: float | None) -> float | None:

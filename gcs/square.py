@@ -11,10 +11,10 @@ import math
 import numpy as np
 
 from flightkit.frames import ned_to_geodetic
+from flightkit.home import Home
 from flightkit.transport import mavlink
 from gcs.client import MissionItem
 from gcs.client.params import float32
-from gcs.client.telemetry import Home
 from gcs.metrics import LAND_PHASE, LEG_PHASES, TAKEOFF_PHASE, square_corners_ne
 
 PHASES = (TAKEOFF_PHASE, TAKEOFF_PHASE, *LEG_PHASES, LAND_PHASE)

@@ -12,8 +12,9 @@ from collections.abc import Callable, Sequence
 from flightkit.addresses import AddressError, parse_host_port
 from flightkit.airframe import load_airframe
 from flightkit.cli import READY_MARKER, OneLineArgumentParser, fail, setup_logging
+from flightkit.home import GeodeticPoint
 from sitl.bridge import HilBridge
-from sitl.plant import Home, Plant, PlantConfig, frame_timing
+from sitl.plant import DEFAULT_HOME, Plant, PlantConfig, frame_timing
 from sitl.sensors.gps import GpsConfig
 from sitl.sensors.imu import ImuConfig
 from sitl.wind import WindConfig
@@ -45,11 +46,11 @@ def _triple(text: str) -> tuple[float, float, float]:
     return values  # type: ignore[return-value]
 
 
-def _home(text: str) -> Home:
+def _home(text: str) -> GeodeticPoint:
     lat, lon, alt = _triple(text)
     if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
         raise argparse.ArgumentTypeError(f"{text!r}: latitude must be in (-90, 90), longitude in [-180, 180]")
-    return Home(lat, lon, alt)
+    return GeodeticPoint(lat, lon, alt)
 
 
 def _seed(text: str) -> int:
@@ -63,7 +64,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     positive = _number(lambda v: v > 0.0 and v != float("inf"), "> 0")
     non_negative = _number(lambda v: 0.0 <= v < float("inf"), ">= 0")
     p = OneLineArgumentParser(prog=PROG, description="Quadrotor plant (physics, motors, sensors), HIL link.")
-    home = Home()
+    home = DEFAULT_HOME
     add = p.add_argument
     add("--listen", default="127.0.0.1:4560", help="HOST:PORT for the autopilot (%(default)s)")
     add("--speed", type=non_negative, default=1.0, help="sim time / wall time; 0: unthrottled (%(default)g)")

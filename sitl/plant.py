@@ -18,6 +18,7 @@ import numpy as np
 
 from flightkit.airframe import Airframe
 from flightkit.frames import GRAVITY_MPS2, ned_to_geodetic
+from flightkit.home import GeodeticPoint
 from flightkit.simclock import USEC_PER_S, RateSchedule
 from sitl.dynamics import MotorCommands, PlantState, QuadrotorModel
 from sitl.ground import HARD_LANDING_SPEED_MPS
@@ -32,13 +33,8 @@ from sitl.wind import Wind, WindConfig
 log = logging.getLogger("sitl.plant")
 
 
-@dataclass(frozen=True)
-class Home:
-    """The NED origin on the ground (degrees, metres AMSL)."""
-
-    lat_deg: float = 47.397742
-    lon_deg: float = 8.545594
-    alt_m: float = 488.0
+DEFAULT_HOME = GeodeticPoint(47.397742, 8.545594, 488.0)
+"""Where the vehicle stands at the start, on the ground (the NED origin of the plant's truth)."""
 
 
 @dataclass(frozen=True)
@@ -46,7 +42,7 @@ class PlantConfig:
     """Everything the plant is built from. ``airframe`` is the true (possibly scaled) one."""
 
     airframe: Airframe
-    home: Home = field(default_factory=Home)
+    home: GeodeticPoint = DEFAULT_HOME
     wind: WindConfig = field(default_factory=WindConfig)
     seed: int = 0
     physics_rate_hz: float = 1000.0

@@ -11,6 +11,7 @@ from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from typing import TypeVar
 
+from flightkit.home import Home, home_from_message
 from flightkit.transport import mavlink
 from gcs.client.connection import Connection
 from gcs.client.errors import enum_name
@@ -43,7 +44,8 @@ class Health:
 
 @dataclass(frozen=True)
 class PositionNed:
-    """From LOCAL_POSITION_NED: the estimate, NED around home (m, m/s), on the vehicle's clock (s)."""
+    """From LOCAL_POSITION_NED: the estimate, NED around the local origin (m, m/s; home is at
+    :class:`~flightkit.home.Home`'s north/east/down), on the vehicle's clock (s)."""
 
     time_s: float
     north_m: float
@@ -62,15 +64,6 @@ class GlobalPosition:
     lon_deg: float
     alt_amsl_m: float
     alt_rel_m: float
-
-
-@dataclass(frozen=True)
-class Home:
-    """From HOME_POSITION: the NED origin."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_amsl_m: float
 
 
 @dataclass(frozen=True)
@@ -109,11 +102,6 @@ def from_local_position(msg: mavlink.MAVLink_message) -> PositionNed:
 def from_global_position(msg: mavlink.MAVLink_message) -> GlobalPosition:
     """GLOBAL_POSITION_INT → :class:`GlobalPosition`."""
     return GlobalPosition(msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1e3, msg.relative_alt / 1e3)
-
-
-def from_home(msg: mavlink.MAVLink_message) -> Home:
-    """HOME_POSITION → :class:`Home`."""
-    return Home(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)
 
 
 def from_mission_current(msg: mavlink.MAVLink_message) -> MissionProgress:
@@ -159,7 +147,7 @@ class Telemetry:
 
     def home(self) -> AsyncIterator[Home]:
         """Home, whenever the vehicle reports it."""
-        return self._typed("HOME_POSITION", from_home)
+        return self._typed("HOME_POSITION", home_from_message)
 
     def mission_progress(self) -> AsyncIterator[MissionProgress]:
         """Mission item being flown."""

@@ -1,8 +1,11 @@
 """GPS: position from the paper's eq (2) flat-earth conversion around home, NED velocity, optional latency.
 
-Position error is white (horizontal per axis, vertical) plus an optional random-walk bias, velocity
-error white per axis. A fix is measured when due and delivered ``latency_ms`` later; with latency 0 it
-goes out in the frame it was measured in.
+Position error is white (horizontal per axis, vertical) plus an optional slowly correlated part, a
+first-order Gauss-Markov process per axis (``b ← φ·b + σ·√(1 − φ²)·n`` each fix, φ = exp(−Δt/τ),
+stationary from the first fix: standard deviation σ, correlation time τ), as a real receiver's error
+wanders with the satellites' geometry, the atmosphere and multipath. Velocity error is white per axis.
+A fix is measured when due and delivered ``latency_ms`` later; with latency 0 it goes out in the frame
+it was measured in. Defaults and why: docs/plant.md.
 """
 
 from __future__ import annotations
@@ -28,7 +31,9 @@ class GpsConfig:
     horizontal_noise_std_m: float = 0.35  # white, per axis (about 0.5 m horizontal)
     vertical_noise_std_m: float = 0.8
     velocity_noise_std_mps: float = 0.1  # white, per axis
-    position_bias_random_walk_m_per_sqrt_s: float = 0.0  # off: the autopilot's EKF does not model it
+    horizontal_bias_std_m: float = 0.0  # Gauss-Markov part per axis; off: see docs/plant.md
+    vertical_bias_std_m: float = 0.0
+    bias_time_constant_s: float = 60.0
     latency_ms: float = 0.0
     eph_cm: int = 50
     epv_cm: int = 80
@@ -39,7 +44,7 @@ class GpsConfig:
         """The same rate, latency and reported quality with every noise and bias off."""
         return dataclasses.replace(
             self, horizontal_noise_std_m=0.0, vertical_noise_std_m=0.0, velocity_noise_std_mps=0.0,
-            position_bias_random_walk_m_per_sqrt_s=0.0,
+            horizontal_bias_std_m=0.0, vertical_bias_std_m=0.0,
         )
 
 
@@ -79,13 +84,24 @@ class Gps:
         self._home = (home_lat_deg, home_lon_deg, home_alt_m)
         self._normals = NormalStream(rng, 9)
         self._latency_us = round(config.latency_ms * 1000.0)
-        self._walk = config.position_bias_random_walk_m_per_sqrt_s * math.sqrt(1.0 / config.rate_hz)
+        c = config
+        bias_std = (c.horizontal_bias_std_m, c.horizontal_bias_std_m, c.vertical_bias_std_m)
+        self._correlated = any(s > 0.0 for s in bias_std)
+        self._bias_decay = math.exp(-1.0 / (c.rate_hz * c.bias_time_constant_s)) if self._correlated else 0.0
+        self._bias_drive = tuple(s * math.sqrt(1.0 - self._bias_decay**2) for s in bias_std)
         self._noisy = (
-            config.horizontal_noise_std_m > 0.0 or config.vertical_noise_std_m > 0.0
-            or config.velocity_noise_std_mps > 0.0 or self._walk > 0.0
+            c.horizontal_noise_std_m > 0.0 or c.vertical_noise_std_m > 0.0
+            or c.velocity_noise_std_mps > 0.0 or self._correlated
         )
         self._bias = [0.0, 0.0, 0.0]
+        if self._correlated:  # stationary from the start: the first bias is drawn with the full σ
+            self._bias = [s * n for s, n in zip(bias_std, self._normals.draw()[6:9], strict=True)]
         self._in_flight: deque[GpsFix] = deque()
+
+    @property
+    def bias_ned_m(self) -> Vec3:
+        """The correlated part of the position error now (NED, m)."""
+        return (self._bias[0], self._bias[1], self._bias[2])
 
     def measure(self, time_us: int, pos_ned_m: Vec3, vel_ned_mps: Vec3) -> None:
         """Take a fix of the true position and velocity now; it is delivered after the latency."""
@@ -93,8 +109,9 @@ class Gps:
         if self._noisy:
             c, n, b = self.config, self._normals.draw(), self._bias
             stds = (c.horizontal_noise_std_m, c.horizontal_noise_std_m, c.vertical_noise_std_m)
+            phi, drive = self._bias_decay, self._bias_drive
             for i in range(3):
-                b[i] += self._walk * n[6 + i]
+                b[i] = phi * b[i] + drive[i] * n[6 + i]
                 pos[i] += b[i] + stds[i] * n[i]
                 vel[i] += c.velocity_noise_std_mps * n[3 + i]
         lat_deg, lon_deg, alt_m = ned_to_geodetic(pos, *self._home)

@@ -21,9 +21,9 @@ import pytest
 
 from flightkit.addresses import parse_link
 from flightkit.frames import ned_to_geodetic
+from flightkit.home import Home
 from flightkit.transport import MavlinkUdp, mavlink
 from gcs.client import MissionItem, Vehicle, connect
-from gcs.client.telemetry import Home
 from launcher.stack import Stack
 from tests.e2e.live import first, leftover_processes, truth_ned_m
 

@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from autopilot.estimation import EkfConfig, NavigationEkf
+from autopilot.estimation.config import HeightReference
 from flightkit.frames import euler_from_quat
 from tests.unit.estimation.simulation import SensorLog, at_rest, feed, simulate
 
 
-def _align(log: SensorLog) -> tuple[NavigationEkf, int]:
-    ekf = NavigationEkf(EkfConfig())
+def _align(log: SensorLog, config: EkfConfig | None = None) -> tuple[NavigationEkf, int]:
+    ekf = NavigationEkf(config or EkfConfig())
     for k in range(len(log.imu)):
         feed(ekf, log, k)
         if ekf.aligned:
@@ -36,24 +37,31 @@ def test_alignment_levels_from_accel_and_heads_from_mag(
     assert (yaw - yaw_deg + 180) % 360 - 180 == pytest.approx(0.0, abs=1.5)
 
 
-def test_alignment_takes_the_configured_window_and_the_first_fix_resets_position() -> None:
+@pytest.mark.parametrize("height_ref", [HeightReference.BARO, HeightReference.GPS])
+def test_alignment_takes_the_configured_window_and_the_first_fix_resets_position(
+    height_ref: HeightReference,
+) -> None:
     # GIVEN a vehicle at rest whose GPS has no fix yet
     log = simulate(at_rest(pos_ned_m=(3.0, -2.0, 0.0), yaw_deg=90), 2.0, seed=8)
     fixes = dict(log.gps)
     log.gps.clear()
     # WHEN it aligns THEN that takes the configured window, and nothing is valid without a fix
-    ekf, tick = _align(log)
+    ekf, tick = _align(log, EkfConfig(height_ref=height_ref))
     assert log.imu[tick].time_us / 1e6 == pytest.approx(EkfConfig().align_time_s, abs=0.01)
     assert ekf.health.attitude_valid
     assert not ekf.health.position_valid and not ekf.state().valid
-    # WHEN the first fix arrives THEN position and velocity are reset to it
+    # WHEN the first fix arrives THEN position and velocity are reset to it; with the barometer as
+    # height reference only horizontally: the height stays 0 where the filter aligned
     fix = fixes[(tick // 25 + 1) * 25]
     for k in range(tick + 1, len(log.imu)):
         ekf.predict(log.imu[k])
         if log.imu[k].time_us == fix.time_us:
             break
     assert ekf.fuse_gps(fix)
-    np.testing.assert_allclose(ekf.state().pos_ned_m, fix.pos_ned_m)
+    expected = fix.pos_ned_m.copy()
+    if height_ref == HeightReference.BARO:
+        expected[2] = 0.0
+    np.testing.assert_allclose(ekf.state().pos_ned_m, expected, atol=1e-3)  # the IMU moved it < 1 mm
     np.testing.assert_allclose(ekf.state().vel_ned_mps, fix.vel_ned_mps)
     assert ekf.health.position_valid and ekf.health.pos_resets == 1
 

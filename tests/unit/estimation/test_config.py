@@ -13,7 +13,8 @@ def test_every_setting_is_a_parameter_named_ekf() -> None:
     assert len(specs) == len(EkfConfig.__dataclass_fields__)
     assert len(set(names)) == len(names)
     assert all(n.startswith("EKF_") and len(n) <= 16 for n in names)
-    assert all(s.unit and s.description and s.min_value < s.max_value for s in specs)
+    assert all(s.unit or s.param_type == "INT32" for s in specs)  # an INT32 choice has no unit
+    assert all(s.description and s.min_value < s.max_value for s in specs)
 
 
 def test_noise_defaults_are_the_plants_sensor_models() -> None:

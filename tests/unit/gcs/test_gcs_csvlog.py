@@ -1,4 +1,5 @@
-"""telemetry.csv: one clock on simulated time, latest value of each column, truth around home."""
+"""telemetry.csv: one clock on simulated time, latest value of each column, truth around the true
+takeoff point, estimate and reference around home."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import numpy as np
 import pytest
 
 from flightkit.frames import ned_to_geodetic
+from flightkit.home import GeodeticPoint, Home, home_position_message
 from flightkit.transport import mavlink
 from gcs.csvlog import COLUMNS, TelemetryCsv, read_flight_csv
 from gcs.square import PHASES
@@ -25,6 +27,11 @@ def heartbeat(armed: bool) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_heartbeat_message(2, 0, base, 4 << 16 | 4 << 24, 4, 3)
 
 
+def home_at_origin() -> mavlink.MAVLink_message:
+    """HOME_POSITION at the local origin (the estimate's and reference's columns are around home)."""
+    return received(home_position_message(Home(*HOME), 0))
+
+
 def write(path: Path, messages: list[mavlink.MAVLink_message]) -> TelemetryCsv:
     log = TelemetryCsv(path, PHASES)
     for msg in messages:
@@ -36,7 +43,7 @@ def write(path: Path, messages: list[mavlink.MAVLink_message]) -> TelemetryCsv:
 def test_rows_hold_the_latest_value_at_each_20_hz_tick(tmp_path: Path) -> None:
     # GIVEN estimates at 0, 120, 260 and 400 ms with north 0, 1, 2, 3 m
     stamps = ((0, 0.0), (120, 1.0), (260, 2.0), (400, 3.0))
-    msgs = [received(heartbeat(False))]
+    msgs = [received(heartbeat(False)), home_at_origin()]
     msgs += [received(mavlink.MAVLink_local_position_ned_message(ms, n, 0, 0, 0, 0, 0)) for ms, n in stamps]
     # WHEN they are logged
     write(tmp_path / "t.csv", msgs)
@@ -77,7 +84,7 @@ def test_messages_from_another_system_are_ignored(tmp_path: Path) -> None:
 
 def test_each_row_carries_the_sample_time_of_the_values_it_holds(tmp_path: Path) -> None:
     # GIVEN an estimate at 120 ms, an attitude at 130 ms and a reference at 140 ms, then a later message
-    msgs = [received(heartbeat(False))]
+    msgs = [received(heartbeat(False)), home_at_origin()]
     msgs.append(received(mavlink.MAVLink_local_position_ned_message(120, 1.0, 0, 0, 0, 0, 0)))
     msgs.append(received(mavlink.MAVLink_attitude_message(130, 0.1, 0, 0, 0, 0, 0)))
     msgs.append(received(mavlink.MAVLink_position_target_local_ned_message(140, 1, 0, 2.0, 0, 0, *[0] * 8)))
@@ -114,3 +121,35 @@ def test_mpc_counters_hold_their_latest_value_and_other_named_values_are_ignored
     assert np.isnan(log["mpc_solve_failures"][at[0.5]]) and np.isnan(log["mpc_fallbacks"][at[0.5]])
     assert (log["mpc_solve_failures"][at[1.5]], log["mpc_fallbacks"][at[1.5]]) == (0, 2)
     assert (log["mpc_solve_failures"][at[2.95]], log["mpc_fallbacks"][at[2.95]]) == (1, 5)
+
+
+def truth_at(time_us: int, point: GeodeticPoint) -> mavlink.MAVLink_message:
+    lat, lon, alt = round(point.lat_deg * 1e7), round(point.lon_deg * 1e7), round(point.alt_m * 1000)
+    return received(
+        mavlink.MAVLink_hil_state_quaternion_message(time_us, [1, 0, 0, 0], 0, 0, 0, lat, lon, alt, *[0] * 8)
+    )
+
+
+def test_truth_is_around_the_takeoff_point_the_estimate_around_home_and_home_error_is_logged(
+    tmp_path: Path,
+) -> None:
+    # GIVEN a vehicle standing 0.2 m below where its local origin was put, whose home (estimate at
+    # arming) is 0.05 m north of and 0.1 m above where it truly stands
+    origin = GeodeticPoint(*HOME)
+    ground = origin.geodetic_of((1.0, 0.0, 0.2))
+    home = Home.at(origin, (1.05, 0.0, 0.1))
+    msgs = [received(heartbeat(False)), received(home_position_message(home, 0)), truth_at(0, ground)]
+    msgs += [received(heartbeat(True)), truth_at(100_000, ground)]
+    # AND 5 m up: the truth 5 m above the ground, the estimate 5 m above home
+    msgs += [truth_at(200_000, origin.geodetic_of((1.0, 0.0, -4.8)))]
+    msgs += [received(mavlink.MAVLink_local_position_ned_message(200, 1.05, 0, -4.9, 0, 0, 0))]
+    msgs += [truth_at(300_000, origin.geodetic_of((1.0, 0.0, -4.8)))]
+    # WHEN it is logged
+    write(tmp_path / "t.csv", msgs)
+    log = read_flight_csv(tmp_path / "t.csv")
+    last = len(log) - 1
+    # THEN both read 5 m up, and the home error is home minus the true takeoff point
+    assert log["truth_d_m"][last] == pytest.approx(-5.0, abs=2e-3)
+    assert (log["est_n_m"][last], log["est_d_m"][last]) == pytest.approx((0.0, -5.0), abs=1e-6)
+    error = [log[f"home_error_{a}_m"][last] for a in "ned"]
+    assert error == pytest.approx([0.05, 0.0, -0.1], abs=0.01)

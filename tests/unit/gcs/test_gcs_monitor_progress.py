@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import io
 
+from flightkit.home import Home
 from flightkit.transport import mavlink
-from gcs.client.telemetry import Home
 from gcs.monitor import FlightMonitor
 from gcs.progress import Progress
 from gcs.square import square_mission

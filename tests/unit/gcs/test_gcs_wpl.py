@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
+from flightkit.home import Home
 from flightkit.transport import mavlink
 from gcs.client import MissionItem
-from gcs.client.telemetry import Home
 from gcs.square import square_mission
 from gcs.wpl import WplError, format_wpl, parse_wpl, read_wpl, write_wpl
 

@@ -13,7 +13,6 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.navigation import modes
 from autopilot.navigation.events import ItemReached, MissionCurrentChanged
 from autopilot.navigation.mission_executor import MissionState, item_position_ned
-
 from flightkit.home import GeodeticPoint, Home
 
 from .conftest import HOME, IdealVehicle, mission_item
@@ -357,9 +356,10 @@ def test_item_positions_absolute_and_relative_altitudes() -> None:
     home = Home.at(origin, (1.0, 2.0, 0.3))
     rel = mission_item(0, WP, (10.0, -5.0, -7.0))
     # THEN latitude/longitude are placed around the origin, a relative altitude above home
-    assert item_position_ned(rel, (0.0, 0.0, 0.0), origin, home) == pytest.approx((10.0, -5.0, -6.7), abs=1e-6)
+    here = (0.0, 0.0, 0.0)
+    assert item_position_ned(rel, here, origin, home) == pytest.approx((10.0, -5.0, -6.7), abs=1e-6)
     # AND an AMSL altitude around the origin's
     amsl = dataclasses.replace(rel, alt_m=HOME[2] + 7.0, alt_relative=False)
-    assert item_position_ned(amsl, (0.0, 0.0, 0.0), origin, home) == pytest.approx((10.0, -5.0, -7.0), abs=1e-6)
+    assert item_position_ned(amsl, here, origin, home) == pytest.approx((10.0, -5.0, -7.0), abs=1e-6)
     no_pos = mission_item(1, WP, None)
     assert item_position_ned(no_pos, (1.0, 2.0, -3.0), origin, home) == (1.0, 2.0, -3.0)

@@ -6,8 +6,8 @@ import socket
 
 import pytest
 
+from flightkit.home import GeodeticPoint
 from sitl.__main__ import main, parse_args
-from sitl.plant import Home
 
 
 @pytest.mark.parametrize(
@@ -50,7 +50,7 @@ def test_defaults_follow_the_contract() -> None:
     args = parse_args([])
     assert args.listen == "127.0.0.1:4560"
     assert (args.speed, args.seed, args.mass_scale, args.inertia_scale) == (1.0, 0, 1.0, 1.0)
-    assert args.home == Home(47.397742, 8.545594, 488.0)
+    assert args.home == GeodeticPoint(47.397742, 8.545594, 488.0)
     assert args.wind == (0.0, 0.0, 0.0)
     assert (args.physics_rate_hz, args.imu_rate_hz, args.gps_latency_ms) == (1000, 250, 0)
     assert not args.no_noise

@@ -114,6 +114,37 @@ def test_gps_noise_matches_the_configuration() -> None:
     assert vel_arr.mean(axis=0) == pytest.approx([1.0, 2.0, -0.5], abs=0.01)
     assert vel_arr.std(axis=0) == pytest.approx([0.1, 0.1, 0.1], rel=0.05)
     assert (fix.fix_type, fix.eph_cm, fix.epv_cm, fix.satellites) == (3, 50, 80, 12)
+    # AND by default the position error is white: one fix's error says nothing about the next one's
+    err = pos_arr - [10.0, -20.0, -5.0]
+    assert [_autocorrelation(err[:, i], 1) for i in range(3)] == pytest.approx([0.0] * 3, abs=0.05)
+
+
+def _autocorrelation(x: np.ndarray, lag: int) -> float:
+    x = x - x.mean()
+    return float(np.dot(x[:-lag], x[lag:]) / np.dot(x, x))
+
+
+def test_gps_correlated_error_is_a_gauss_markov_process_of_the_configured_sigma_and_time() -> None:
+    # GIVEN a receiver whose error is only the slowly correlated part (σ 0.3 m per horizontal axis,
+    # 0.5 m vertically, τ = 60 s), at rest for 200 correlation times
+    config = dataclasses.replace(
+        GpsConfig().noiseless(), horizontal_bias_std_m=0.3, vertical_bias_std_m=0.5, bias_time_constant_s=60.0
+    )
+    gps = Gps(config, np.random.default_rng(3), *HOME)
+    err = []
+    for k in range(120_000):
+        gps.measure(k * 100_000, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        fix = gps.pop_ready(k * 100_000)
+        assert fix is not None
+        err.append(geodetic_to_ned(fix.lat_deg, fix.lon_deg, fix.alt_m, *HOME))
+    err_arr = np.array(err)
+    # THEN each axis has the configured σ, nearly the same from one fix to the next, e^-1 of it a τ later
+    assert err_arr.std(axis=0) == pytest.approx([0.3, 0.3, 0.5], rel=0.15)
+    next_fix, one_tau = math.exp(-0.1 / 60.0), math.exp(-1.0)
+    assert [_autocorrelation(err_arr[:, i], 1) for i in range(3)] == pytest.approx([next_fix] * 3, abs=0.01)
+    assert [_autocorrelation(err_arr[:, i], 600) for i in range(3)] == pytest.approx([one_tau] * 3, abs=0.1)
+    # AND the first fix is already off by the full σ (no warm-up): its bias is the process's
+    assert gps.bias_ned_m == pytest.approx(tuple(err_arr[-1]), abs=1e-6)
 
 
 def test_gps_delivers_each_fix_after_its_latency() -> None:
