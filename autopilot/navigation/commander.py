@@ -91,9 +91,15 @@ class Commander:
 
     def set_origin(self, origin: GeodeticPoint) -> None:
         """Where the local NED frame's origin is on the earth (the estimator's, :mod:`autopilot.estimation.
-        origin`); its altitude may be refined as GPS averages. Home keeps its local position."""
+        origin`); its altitude may be refined as GPS averages. Home keeps its local position.
+
+        The first origin also gives the first home: horizontally the origin itself (the mean of the
+        fixes the vehicle stood still for, better than the estimate's first fix), vertically the
+        estimate. Arming sets it again from the estimate, converged by then."""
         self._origin = origin
-        if self._home is not None:
+        if self._home is None:
+            self._announce_home(Home.at(origin, (0.0, 0.0, self._pos[2])))
+        else:
             self._home = Home.at(origin, self._home.ned_m)
 
     @property
@@ -103,8 +109,8 @@ class Commander:
 
     @property
     def home(self) -> Home | None:
-        """Home, or None until the estimate is first valid with an origin. Set again at arming and at
-        a mission launch from the ground (PX4), or by :meth:`set_home`."""
+        """Home, or None before the first origin (:meth:`set_origin`). Set again at arming and at a
+        mission launch from the ground (PX4), or by :meth:`set_home`."""
         return self._home
 
     def set_home(
@@ -149,8 +155,6 @@ class Commander:
         self._offboard_signal = health.offboard_signal_ok
         p, v = state.pos_ned_m, state.vel_ned_mps
         self._pos = (float(p[0]), float(p[1]), float(p[2]))
-        if self._home is None and self._origin is not None and health.ekf_healthy:
-            self._set_home_here()
         self._prearm_reasons = tuple(prearm_failures(health, self._home is not None))
         home = self._home
         height_m = home.height_above_m(self._pos[2]) if health.ekf_healthy and home is not None else math.nan

@@ -25,18 +25,19 @@ def homes_set(vehicle: IdealVehicle) -> list[tuple[float, float, float]]:
     return [e.home.ned_m for e in vehicle.events if isinstance(e, HomeSet)]
 
 
-def test_no_home_before_an_origin_then_the_first_valid_estimate() -> None:
+def test_no_home_before_an_origin_then_the_origin_with_the_estimated_height() -> None:
     # GIVEN a commander whose estimator has no origin yet
     vehicle = IdealVehicle(Commander(NavigationConfig()))
+    vehicle.pos_ned_m = np.array(WANDERED_NED)
     vehicle.step()
     # THEN there is no home and arming is refused for it
     assert vehicle.commander.home is None
     assert "home position not set" in vehicle.commander.prearm_reasons
-    # WHEN the origin is known THEN home is set at the next update where the estimate stands
+    # WHEN the origin is known THEN home is the origin (the mean of the fixes the vehicle stood on)
+    # at the estimated height, and arming is allowed
     vehicle.commander.set_origin(ORIGIN)
-    vehicle.pos_ned_m = np.array(WANDERED_NED)
     vehicle.step()
-    assert homes_set(vehicle) == [WANDERED_NED] and vehicle.commander.prearm_ok
+    assert homes_set(vehicle) == [(0.0, 0.0, 0.3)] and vehicle.commander.prearm_ok
 
 
 def test_arming_sets_home_at_the_estimate_and_the_takeoff_climbs_above_it(vehicle: IdealVehicle) -> None:
