@@ -436,8 +436,8 @@ class NavigationEkf:
         self._nominal.quat_wxyz[:] = alignment.quat_wxyz
         p_mat = np.zeros((N_ERROR, N_ERROR))
         p_mat[POS, POS] = np.eye(3) * UNAIDED_POS_STD_M**2
-        if self._baro_height:  # down = 0 here defines the frame: only the first baro sample's noise
-            p_mat[2, 2] = self._baro_var
+        if self._baro_height:  # down = 0 here, where the vehicle stands, defines the frame: no error
+            p_mat[2, 2] = 0.0
         p_mat[VEL, VEL] = np.eye(3) * UNAIDED_VEL_STD_MPS**2
         p_mat[np.ix_(_ATT_ACCEL_BIAS, _ATT_ACCEL_BIAS)] = alignment.att_accel_bias_cov
         p_mat[GYRO_BIAS, GYRO_BIAS] = np.eye(3) * cfg.gyro_bias_init_rps**2

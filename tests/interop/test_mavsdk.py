@@ -130,7 +130,7 @@ def test_mavsdk_flies_a_square_returns_to_launch_lands_and_disarms(tmp_path: Pat
             home = await first(drone.telemetry.home(), lambda h: not math.isnan(h.latitude_deg), 10, "home")
             origin = (home.latitude_deg, home.longitude_deg, home.absolute_altitude_m)
             await no_preflight_disarm(drone)
-            ekf_origin = await drone.telemetry.get_gps_global_origin()  # the local NED origin is home
+            ekf_origin = await drone.telemetry.get_gps_global_origin()  # before arming home is the origin
             assert abs(ekf_origin.latitude_deg - home.latitude_deg) < 1e-7
             assert abs(ekf_origin.longitude_deg - home.longitude_deg) < 1e-7
 

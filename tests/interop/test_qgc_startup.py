@@ -211,7 +211,7 @@ def test_qgroundcontrol_start_up_requests_are_answered(tmp_path: Path) -> None:
             await asyncio.sleep(0.5)
         home = (await station.wait({"HOME_POSITION": lambda m: True}))["HOME_POSITION"]
         ned = geodetic_to_ned(home.latitude * 1e-7, home.longitude * 1e-7, home.altitude * 1e-3, *PLANT_HOME)
-        assert np.abs(ned).max() < 2.0  # the EKF origin: the mean of the first GPS fixes
+        assert np.abs(ned).max() < 2.0  # where the vehicle stands, as the estimate has it
         stamps = [home.time_usec]
         for _ in range(2):
             later: Accept = lambda m, after=stamps[-1]: m.time_usec > after  # noqa: E731
