@@ -15,6 +15,7 @@ from autopilot.navigation.offboard import OffboardSetpoint
 from autopilot.services.offboard import OffboardServer, global_setpoint, local_setpoint
 from autopilot.topics import EstimatedState
 from flightkit.frames import ned_to_geodetic, quat_from_euler
+from flightkit.home import GeodeticPoint, Home
 from flightkit.transport import mavlink
 from tests.protocol.services.harness import connected, run
 
@@ -71,17 +72,22 @@ def test_ignored_nan_and_infinite_fields_are_left_free() -> None:
 
 
 def test_global_setpoints_relative_and_amsl() -> None:
+    # GIVEN the local origin at HOME and home 0.3 m below it (where the vehicle armed)
+    origin = GeodeticPoint(*HOME)
+    home = Home.at(origin, (1.0, 1.0, 0.3))
     lat, lon, _ = ned_to_geodetic(np.array([10.0, -5.0, 0.0]), *HOME)
-    for frame, alt in (
-        (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 7.0), (M.MAV_FRAME_GLOBAL_INT, HOME[2] + 7.0),
-        (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, 7.0), (M.MAV_FRAME_GLOBAL, HOME[2] + 7.0),
+    # THEN latitude/longitude are placed around the origin, a relative altitude above home, AMSL around
+    # the origin's altitude
+    for frame, alt, down in (
+        (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 7.0, -6.7), (M.MAV_FRAME_GLOBAL_INT, HOME[2] + 7.0, -7.0),
+        (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, 7.0, -6.7), (M.MAV_FRAME_GLOBAL, HOME[2] + 7.0, -7.0),
     ):
         msg = M.MAVLink_set_position_target_global_int_message(
             0, 1, 1, frame, POS_ONLY, round(lat * 1e7), round(lon * 1e7), alt, 0, 0, 0, 0, 0, 0, 0, 0
         )
-        sp = global_setpoint(msg, HOME)
-        assert sp.pos_ned_m == pytest.approx((10.0, -5.0, -7.0), abs=0.02)
-    assert global_setpoint(msg, None) == "no home position"
+        sp = global_setpoint(msg, origin, home)
+        assert sp.pos_ned_m == pytest.approx((10.0, -5.0, down), abs=0.02)
+    assert global_setpoint(msg, None, None) == "no home position"
 
 
 def test_bad_setpoints_are_dropped_counted_and_named_once_and_the_stream_times_out() -> None:
