@@ -141,7 +141,7 @@ def euler_angles(runs: Sequence[Run]) -> Figure:
 
 
 def altitude(runs: Sequence[Run]) -> Figure:
-    """Figure 6: true altitude above home against the reference and the takeoff target (±5 % band)."""
+    """Figure 6: true height above the takeoff point, the reference and the target (±5 % band)."""
     fig = new_figure(figsize=(9, 4.2))
     ax = fig.subplots()
     for k, run in enumerate(runs):
