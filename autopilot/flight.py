@@ -3,7 +3,9 @@
 No sockets: :class:`autopilot.hil.HilLink` hands it every IMU frame and sends its motor commands
 back. Per 250 Hz IMU frame:
 
-1. EKF prediction, then the GPS / baro / magnetometer updates that arrived with the frame;
+1. EKF prediction, then the GPS / baro / magnetometer updates that arrived with the frame (GPS fixes
+   placed in the local frame by :class:`~autopilot.estimation.origin.LocalOrigin`, whose origin the
+   commander is told);
 2. at 50 Hz: commander (modes, mission, land detector, failsafes), the reference horizon the flying
    controller reads, and its position controller (an attitude + thrust setpoint);
 3. the inner loop: the controller's vehicle level (the PID cascade attitude P → rate PID, or one that
@@ -34,16 +36,18 @@ from autopilot.control.pid_position import POSITION_RATE_HZ
 from autopilot.control.registry import CONTROL_CONFIGS, FlightController, build_controllers, build_inner_loop
 from autopilot.estimation.config import EkfConfig
 from autopilot.estimation.ekf import NavigationEkf
+from autopilot.estimation.origin import LocalOrigin
 from autopilot.navigation.arming import VehicleHealth
 from autopilot.navigation.commander import Commander
 from autopilot.navigation.config import LandDetectorConfig, NavigationConfig
 from autopilot.navigation.events import Event
 from autopilot.paramspec import config_from_values, specs_of
-from autopilot.records import EstimateRecord, FlightRecord
+from autopilot.records import EstimateRecord, EstimatorReport, FlightRecord
 from autopilot.topics import (
     AttitudeThrustSetpoint,
     BaroSample,
     EstimatedState,
+    GnssFix,
     GpsSample,
     ImuSample,
     MagSample,
@@ -70,7 +74,7 @@ class _FrameEnd(NamedTuple):
 
     time_us: int
     health: VehicleHealth
-    gps: GpsSample | None
+    gps: GnssFix | None
     armed: bool
     controller: str
     diagnostics: tuple[ControllerDiagnostics, ...]
@@ -81,7 +85,9 @@ class FlightCore:
 
     def __init__(self, values: Mapping[str, float], airframe: Airframe) -> None:
         self._airframe = airframe
-        self._ekf = NavigationEkf(config_from_values(EkfConfig, values))
+        ekf_config = config_from_values(EkfConfig, values)
+        self._ekf = NavigationEkf(ekf_config)
+        self._origin = LocalOrigin(ekf_config)
         self.commander = Commander(
             config_from_values(NavigationConfig, values), config_from_values(LandDetectorConfig, values)
         )
@@ -94,7 +100,7 @@ class FlightCore:
         self._thrust_frac = 0.0
         self._torque_sp: TorqueThrustSetpoint | None = None
         self._motors: Motors = _MOTORS_OFF
-        self._last_gps: GpsSample | None = None
+        self._last_fix: GnssFix | None = None
         self._pending_gps: GpsSample | None = None
         self._last_baro_us = self._last_mag_us = -SENSOR_TIMEOUT_US
         self._position_schedule = RateSchedule(POSITION_RATE_HZ)
@@ -125,10 +131,13 @@ class FlightCore:
                 self._take_over(active, position=True, vehicle=active.vehicle is not previous_active.vehicle)
                 log.info("controller: %s", active.name)
 
-    def on_gps(self, gps: GpsSample) -> None:
-        """Keep a GPS fix for the next IMU frame."""
-        self._pending_gps = gps
-        self._last_gps = gps
+    def on_gps(self, fix: GnssFix) -> None:
+        """Place a GPS fix in the local frame (once the origin is known) for the next IMU frame."""
+        self._last_fix = fix
+        gps = self._origin.on_fix(fix, float(self._state.pos_ned_m[2]))
+        if gps is not None:
+            self._pending_gps = gps
+            self.commander.set_origin(self._origin.point)  # type: ignore[arg-type]  # known once gps is
 
     def controller(self, name: str) -> FlightController:
         """The built controller ``name`` (KeyError if not registered), for benchmarks and tests that drive
@@ -144,6 +153,12 @@ class FlightCore:
         if record is None:
             record = self._record = self._publish()
         return record
+
+    def estimator_report(self) -> EstimatorReport:
+        """The estimator's health and position variances now (for ESTIMATOR_STATUS, 1 Hz)."""
+        ekf = self._ekf
+        var = ekf.covariance_diag
+        return EstimatorReport(self._state.time_us, ekf.health, (float(var[0]), float(var[1]), float(var[2])))
 
     # -- configuration ------------------------------------------------------------------------------
 
@@ -219,8 +234,8 @@ class FlightCore:
     def _health(self, state: EstimatedState) -> VehicleHealth:
         """What the pre-arm checks and failsafes read now."""
         t = state.time_us
-        gps = self._last_gps
-        gps_ok = gps is not None and gps.fix_type >= 3 and t - gps.time_us < SENSOR_TIMEOUT_US
+        fix = self._last_fix
+        gps_ok = fix is not None and fix.fix_type >= 3 and t - fix.time_us < SENSOR_TIMEOUT_US
         sensors_ok = t - self._last_baro_us < SENSOR_TIMEOUT_US and t - self._last_mag_us < SENSOR_TIMEOUT_US
         return VehicleHealth(  # valid = EKF healthy
             state.valid, gps_ok, sensors_ok, self._gcs_link_ok, self._offboard_signal_ok
@@ -255,7 +270,7 @@ class FlightCore:
 
     def _frame_end(self, t_us: int, health: VehicleHealth) -> _FrameEnd:
         return _FrameEnd(
-            t_us, health, self._last_gps, self.commander.armed, self._active.name, self._diagnostics
+            t_us, health, self._last_fix, self.commander.armed, self._active.name, self._diagnostics
         )
 
     def _publish(self) -> FlightRecord:

@@ -11,8 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
-from flightkit.frames import geodetic_to_ned
+from autopilot.topics import BaroSample, GnssFix, ImuSample, MagSample
 from flightkit.hil import HIL_SENSOR_ACCEL, HIL_SENSOR_GYRO, HIL_SENSOR_MAG
 from flightkit.transport import mavlink
 
@@ -42,19 +41,14 @@ def sensor_frame(msg: mavlink.MAVLink_hil_sensor_message) -> SensorFrame | None:
     return SensorFrame(imu, baro, mag)
 
 
-def gps_position(msg: mavlink.MAVLink_hil_gps_message) -> tuple[float, float, float]:
-    """A HIL_GPS position: latitude, longitude (deg) and altitude (m AMSL)."""
-    return msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3
-
-
-def gps_sample(
-    msg: mavlink.MAVLink_hil_gps_message, origin_lat_deg: float, origin_lon_deg: float, origin_alt_m: float
-) -> GpsSample:
-    """A HIL_GPS fix in NED around the origin (deg, deg, m AMSL); velocity and accuracies in SI units."""
-    lat_deg, lon_deg, alt_m = gps_position(msg)
-    return GpsSample(
+def gnss_fix(msg: mavlink.MAVLink_hil_gps_message) -> GnssFix:
+    """A HIL_GPS fix as the receiver gives it: geodetic (deg, m AMSL), velocity and accuracies in SI
+    units (the estimator places it in its local frame: :mod:`autopilot.estimation.origin`)."""
+    return GnssFix(
         time_us=msg.time_usec,
-        pos_ned_m=geodetic_to_ned(lat_deg, lon_deg, alt_m, origin_lat_deg, origin_lon_deg, origin_alt_m),
+        lat_deg=msg.lat * 1e-7,
+        lon_deg=msg.lon * 1e-7,
+        alt_m=msg.alt * 1e-3,
         vel_ned_mps=np.array([msg.vn, msg.ve, msg.vd]) * 0.01,
         eph_m=msg.eph * 0.01,
         epv_m=msg.epv * 0.01,

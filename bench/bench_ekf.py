@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.estimation import EkfConfig, NavigationEkf
+from autopilot.estimation.origin import LocalOrigin
 from bench.sim_flight import SquareFlight, flight_core, fly_square
 from flightkit.simclock import USEC_PER_S
 
@@ -38,11 +39,13 @@ def _timed(samples: list[float], call: Callable[[], object]) -> None:
 def measure(seconds: float, seed: int) -> dict[str, list[float]]:
     """Per-call durations (µs) of every estimator entry point over the first ``seconds`` of a flight."""
     frames = fly_square(flight_core(), SquareFlight(seed=seed, max_sim_s=seconds), keep_frames=True).frames
-    ekf = NavigationEkf(EkfConfig())
+    config = EkfConfig()
+    ekf, origin = NavigationEkf(config), LocalOrigin(config)
     names = ("predict", "fuse_gps", "fuse_baro", "fuse_mag", "state", "health", "imu_frame")
     durations: dict[str, list[float]] = {name: [] for name in names}
     gc.collect()
-    for gps, frame in frames:
+    for fix, frame in frames:
+        gps = None if fix is None else origin.on_fix(fix, float(ekf.state().pos_ned_m[2]))
         warm = ekf.health.position_valid
         frame_start = time.perf_counter_ns()
         _timed(durations["predict"], lambda imu=frame.imu: ekf.predict(imu))

@@ -8,9 +8,8 @@ does; the frame's motor commands drive the plant for the next IMU period (lockst
 
 The mission is the one ``gcs fly-square`` uploads (:func:`gcs.square.square_mission`), read as the
 vehicle's mission server reads its items, and started at the vehicle time ``gcs fly-square`` starts
-it (:data:`gcs.fly_square.DEFAULT_START_AT_S`) once the pre-arm checks pass. One difference
-from the full stack: the NED origin is the plant's home, given to the vehicle at once (the HIL link
-averages the first 50 GPS fixes into it).
+it (:data:`gcs.fly_square.DEFAULT_START_AT_S`) once the pre-arm checks pass; the vehicle finds its
+origin and home from its own GPS fixes and estimate, as on the full stack.
 """
 
 from __future__ import annotations
@@ -21,14 +20,14 @@ import numpy as np
 
 from autopilot.app import CONFIG_CLASSES
 from autopilot.flight import FlightCore
-from autopilot.hil_samples import SensorFrame, gps_sample, sensor_frame
+from autopilot.hil_samples import SensorFrame, gnss_fix, sensor_frame
 from autopilot.paramspec import specs_of
 from autopilot.services.mission_items import item_from_message
-from autopilot.topics import GpsSample, MissionItem
+from autopilot.topics import GnssFix, MissionItem
 from flightkit.airframe import load_airframe
+from flightkit.home import Home
 from flightkit.simclock import USEC_PER_S
 from flightkit.transport import mavlink
-from gcs.client.telemetry import Home
 from gcs.fly_square import DEFAULT_START_AT_S
 from gcs.square import PHASES, square_mission
 from sitl.plant import Plant, PlantConfig
@@ -56,7 +55,7 @@ class FlightRecord:
     time_s: list[float] = field(default_factory=list)
     truth_pos_ned_m: list[np.ndarray] = field(default_factory=list)
     phase: list[str] = field(default_factory=list)  # the mission phase (gcs.square.PHASES), "" when disarmed
-    frames: list[tuple[GpsSample | None, SensorFrame]] = field(default_factory=list)
+    frames: list[tuple[GnssFix | None, SensorFrame]] = field(default_factory=list)
     completed: bool = False  # the mission was flown, and the vehicle landed and disarmed
 
     def array(self, name: str) -> np.ndarray:
@@ -80,7 +79,6 @@ def fly_square(
     plant = Plant(PlantConfig(load_airframe(), seed=flight.seed))
     home = plant.config.home
     commander = core.commander
-    commander.set_home(home.lat_deg, home.lon_deg, home.alt_m)
     commander.set_mission(_square_items(flight, Home(home.lat_deg, home.lon_deg, home.alt_m)))
     decoder = mavlink.MAVLink(None)
     record = FlightRecord()
@@ -89,12 +87,12 @@ def fly_square(
     started = False
     motors = (0.0, 0.0, 0.0, 0.0)
     while plant.time_s < flight.max_sim_s:
-        gps: GpsSample | None = None
+        gps: GnssFix | None = None
         for packet in plant.frame():
             msg = decoder.decode(bytearray(packet))
             kind = msg.get_type()
             if kind == "HIL_GPS":
-                gps = gps_sample(msg, home.lat_deg, home.lon_deg, home.alt_m)
+                gps = gnss_fix(msg)
                 core.on_gps(gps)
             elif kind == "HIL_SENSOR" and (frame := sensor_frame(msg)) is not None:
                 motors, _armed = core.on_imu_frame(frame.imu, frame.baro, frame.mag)

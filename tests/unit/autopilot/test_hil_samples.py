@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autopilot.hil_samples import gps_sample, sensor_frame
+from autopilot.hil_samples import gnss_fix, sensor_frame
 from flightkit.airframe import load_airframe
 from flightkit.frames import GRAVITY_MPS2
 from flightkit.hil import HIL_SENSOR_ACCEL, HIL_SENSOR_GYRO, HIL_SENSOR_MAG
@@ -32,10 +32,7 @@ def test_a_plant_at_rest_decodes_to_gravity_home_altitude_the_field_and_the_orig
     frames = _decoded_frames(250)
     # WHEN each HIL_SENSOR and HIL_GPS is decoded
     sensors = [sensor_frame(m) for f in frames for m in f if m.get_type() == "HIL_SENSOR"]
-    fixes = [
-        gps_sample(m, home.lat_deg, home.lon_deg, home.alt_m) for f in frames for m in f
-        if m.get_type() == "HIL_GPS"
-    ]
+    fixes = [gnss_fix(m) for f in frames for m in f if m.get_type() == "HIL_GPS"]
     # THEN every frame is an IMU sample of gravity at its own time, with baro and mag at 50 Hz
     assert len(sensors) == 250 and all(s is not None for s in sensors)
     assert [s.imu.time_us for s in sensors] == [k * 4000 for k in range(250)]
@@ -48,10 +45,11 @@ def test_a_plant_at_rest_decodes_to_gravity_home_altitude_the_field_and_the_orig
     assert all(b.pressure_alt_m == pytest.approx(home.alt_m, abs=1e-3) for b in baros)
     for m in mags:
         np.testing.assert_allclose(m.field_frd_gauss, MagConfig().field_ned_gauss(), atol=1e-6)
-    # AND the 10 Hz GPS fixes are at the origin, at rest, with the plant's reported accuracy
+    # AND the 10 Hz GPS fixes are at home (geodetic, as the receiver gives them), at rest, with the
+    # plant's reported accuracy
     assert len(fixes) == 10
     for fix in fixes:
-        np.testing.assert_allclose(fix.pos_ned_m, 0.0, atol=0.01)
+        np.testing.assert_allclose(home.ned_of(fix.lat_deg, fix.lon_deg, fix.alt_m), 0.0, atol=0.01)
         np.testing.assert_allclose(fix.vel_ned_mps, 0.0)
         assert (fix.eph_m, fix.epv_m, fix.fix_type) == (0.5, 0.8, 3)
 
