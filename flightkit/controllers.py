@@ -27,6 +27,7 @@ class ControllerInfo:
 CONTROLLERS: tuple[ControllerInfo, ...] = (
     ControllerInfo("pid", 0, "PID", "tab:orange", "PX4-style PID cascade"),
     ControllerInfo("mpc", 1, "MPC", "tab:blue", "linear position MPC on OSQP, PID fallback"),
+    ControllerInfo("lqr", 2, "LQR", "tab:green", "MPC's problem unbounded, closed form, clipped"),
 )
 """Every registered controller, in CTRL_TYPE order."""
 

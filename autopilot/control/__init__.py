@@ -1,6 +1,7 @@
 """The autopilot's controllers, in two levels, and the registry that builds each named controller.
 
-    50 Hz   PositionController (PidPositionController | Fallback(MpcPositionController, PID))
+    50 Hz   PositionController (PidPositionController | Fallback(MpcPositionController, PID) |
+                Fallback(LqrPositionController, PID))
                 EstimatedState + ReferenceHorizon → AttitudeThrustSetpoint   (both via ThrustVector, eq 17–18)
     250 Hz  InnerLoop: a VehicleController (AttitudeRateCascade: AttitudeController → RateController,
                 or one that replaces it) AttitudeThrustSetpoint → TorqueThrustSetpoint,
@@ -27,7 +28,9 @@ from autopilot.control.interface import (
     SolverStats,
     VehicleController,
 )
-from autopilot.control.mpc_position import MpcConfig, MpcPlan, MpcPositionController
+from autopilot.control.lqr_position import LqrPositionController
+from autopilot.control.mpc_position import MpcPlan, MpcPositionController
+from autopilot.control.mpc_problem import MpcConfig, TrackingProblem
 from autopilot.control.pid_position import POSITION_RATE_HZ, PidPositionConfig, PidPositionController
 from autopilot.control.rate import RATE_LOOP_HZ, RateConfig, RateController
 from autopilot.control.thrust_vector import AccelerationLimits, ThrustVector, ThrustVectorConfig
@@ -46,6 +49,7 @@ __all__ = [
     "Fallback",
     "InnerLoop",
     "InnerLoopOutput",
+    "LqrPositionController",
     "Motors",
     "MpcConfig",
     "MpcPlan",
@@ -60,6 +64,7 @@ __all__ = [
     "SolverStats",
     "ThrustVector",
     "ThrustVectorConfig",
+    "TrackingProblem",
     "VehicleController",
     "wrench_from_commands",
 ]

@@ -28,7 +28,9 @@ from autopilot.control.interface import (
     ReferenceShape,
     VehicleController,
 )
-from autopilot.control.mpc_position import MpcConfig, MpcPositionController
+from autopilot.control.lqr_position import LqrPositionController
+from autopilot.control.mpc_position import MpcPositionController
+from autopilot.control.mpc_problem import MpcConfig, PreviewController
 from autopilot.control.pid_position import PidPositionConfig, PidPositionController
 from autopilot.control.rate import RateConfig, RateController
 from autopilot.control.thrust_vector import ThrustVectorConfig
@@ -108,17 +110,22 @@ def _build_pid(values: Values, airframe: Airframe, cascade: AttitudeRateCascade)
     return ControllerParts(pid, cascade, pid.reference_shape)
 
 
-def _build_mpc(values: Values, airframe: Airframe, cascade: AttitudeRateCascade) -> ControllerParts:
-    mpc = MpcPositionController(
-        config_from_values(MpcConfig, values), config_from_values(ThrustVectorConfig, values), airframe
-    )
-    position = Fallback(mpc, _pid_position(values, airframe))
-    return ControllerParts(position, cascade, mpc.reference_shape, solver=position)
+def _preview(solver_class: type[PreviewController]) -> Build:
+    """The build of a solver of the MPC's problem (the MPC, the LQR), with the PID cascade as fallback."""
+
+    def build(values: Values, airframe: Airframe, cascade: AttitudeRateCascade) -> ControllerParts:
+        thrust = config_from_values(ThrustVectorConfig, values)
+        solver = solver_class(config_from_values(MpcConfig, values), thrust, airframe)
+        position = Fallback(solver, _pid_position(values, airframe))
+        return ControllerParts(position, cascade, solver.reference_shape, solver=position)
+
+    return build
 
 
 BUILDS: Mapping[str, ControllerBuild] = {
     "pid": ControllerBuild((PidPositionConfig,), _build_pid),
-    "mpc": ControllerBuild((MpcConfig,), _build_mpc),
+    "mpc": ControllerBuild((MpcConfig,), _preview(MpcPositionController)),
+    "lqr": ControllerBuild((MpcConfig,), _preview(LqrPositionController)),
 }
 """One entry per name of flightkit.controllers.CONTROLLERS."""
 

@@ -158,13 +158,13 @@ def test_solution_respects_acceleration_and_rate_constraints() -> None:
         plan = mpc.last_plan
         assert plan is not None and ctl.fallbacks == 0
         tol = 1e-2  # OSQP stops at eps = 1e-3 on scaled residuals
-        assert (plan.u_mps2 >= mpc.u_min - tol).all() and (plan.u_mps2 <= mpc.u_max + tol).all()
-        assert np.abs(plan.du_mps2[1:, :2]).max() <= mpc.du_max_mps2 + tol
-        assert np.abs(plan.du_mps2[0, :2]).max() <= mpc.du_first_max_mps2 + tol
+        assert (plan.u_mps2 >= mpc.problem.u_min - tol).all() and (plan.u_mps2 <= mpc.problem.u_max + tol).all()
+        assert np.abs(plan.du_mps2[1:, :2]).max() <= mpc.problem.du_max_mps2 + tol
+        assert np.abs(plan.du_mps2[0, :2]).max() <= mpc.problem.du_first_max_mps2 + tol
         for _ in range(5):
             plant.step(sp, 0.004)
-    assert np.abs(plan.u_mps2[:, :2]).max() == pytest.approx(mpc.u_max[0], abs=0.01)  # tilt bound reached
-    assert plan.u_mps2[:, 2].min() == pytest.approx(mpc.u_min[2], abs=0.01)  # thrust bound reached
+    assert np.abs(plan.u_mps2[:, :2]).max() == pytest.approx(mpc.problem.u_max[0], abs=0.01)  # tilt bound reached
+    assert plan.u_mps2[:, 2].min() == pytest.approx(mpc.problem.u_min[2], abs=0.01)  # thrust bound reached
     assert sp.thrust_n <= mpc.thrust_vector.thrust_max_n + 1e-9
 
 
@@ -271,5 +271,5 @@ def test_default_parameters_are_consistent() -> None:
     cfg = MpcConfig()
     assert cfg.horizon * cfg.dt_s >= 1.0
     mpc = MpcPositionController(dataclasses.replace(cfg))
-    assert mpc.u_max[0] == pytest.approx(GRAVITY_MPS2 * math.tan(math.radians(35.0)))
-    assert mpc.du_max_mps2 == pytest.approx(GRAVITY_MPS2 * math.radians(cfg.rate_max_dps) * cfg.dt_s)
+    assert mpc.problem.u_max[0] == pytest.approx(GRAVITY_MPS2 * math.tan(math.radians(35.0)))
+    assert mpc.problem.du_max_mps2 == pytest.approx(GRAVITY_MPS2 * math.radians(cfg.rate_max_dps) * cfg.dt_s)
