@@ -207,7 +207,7 @@ class FlightCore:
             self._motors = self._idle_motors
         else:
             vehicle = self._active.vehicle
-            out = self._inner.update(state, self._attitude_sp, commander.ground_contact, vehicle)
+            out = self._inner.update(state, self._attitude_sp, commander.touchdown, vehicle)
             self._torque_sp = out.torque_sp
             self._motors = out.motors
             if vehicle is not self._inner.cascade:  # a vehicle-level controller of its own: its counts
@@ -242,7 +242,7 @@ class FlightCore:
         self._reference = ref = commander.reference(t_us, shape.dt_s, shape.n)
         if flying:
             setpoint = controller.position.update(state, ref)
-            if commander.ground_contact:  # as PX4: on the ground, no horizontal thrust
+            if commander.touchdown:  # as PX4 with ground contact: on the ground, no horizontal thrust
                 yaw_rad = euler_from_quat(setpoint.quat_wxyz)[2]
                 setpoint = dataclasses.replace(setpoint, quat_wxyz=quat_from_euler(0.0, 0.0, yaw_rad))
             self._attitude_sp = setpoint

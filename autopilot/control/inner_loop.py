@@ -5,12 +5,17 @@ runs a vehicle-level controller (the cascade unless another is given) and the co
 (the inverse of eq 10) that turns its thrust and torques into four motor commands. The cascade is
 always there: it flies when no other vehicle-level controller is chosen, it is the fallback of any
 that is, and the allocator's saturation (anti-windup) and the ground contact (no integration) reach
-its rate PID whoever flies.
+its rate PID whoever flies. With ground contact the cascade also limits its body-rate setpoint to
+:data:`TOUCHDOWN_RATE_MAX_DPS`.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from autopilot.control.allocation import AllocationResult, ControlAllocator
 from autopilot.control.attitude import AttitudeController
@@ -21,6 +26,11 @@ from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, TorqueThrus
 Motors = tuple[float, float, float, float]
 """Normalised motor commands 0…1, motors 1–4 (front, right, back, left)."""
 
+TOUCHDOWN_RATE_MAX_DPS = 30.0
+"""The largest body-rate setpoint (deg/s, per axis) with ground contact: a vehicle standing on the
+ground that is told to turn fast tips over."""
+_TOUCHDOWN_RATE_MAX_RPS = math.radians(TOUCHDOWN_RATE_MAX_DPS)
+
 
 class AttitudeRateCascade:
     """Attitude P → body-rate PID: attitude/thrust setpoint → torques and thrust (a VehicleController)."""
@@ -29,11 +39,16 @@ class AttitudeRateCascade:
         self.attitude = attitude
         self.rate = rate
         self.ground_contact = False
-        """Input: the vehicle touches the ground, so the rate integrators hold (set before each update)."""
+        """Input: the vehicle touches the ground, so the rate integrators hold and the body-rate
+        setpoint is limited to :data:`TOUCHDOWN_RATE_MAX_DPS` (set before each update)."""
 
     def update(self, state: EstimatedState, setpoint: AttitudeThrustSetpoint) -> TorqueThrustSetpoint:
         """One 250 Hz step; the output carries the rate setpoint it is for."""
         rate_sp = self.attitude.update(state, setpoint)
+        if self.ground_contact:
+            limit = _TOUCHDOWN_RATE_MAX_RPS
+            rates = np.minimum(np.maximum(rate_sp.rates_frd_rps, -limit), limit)
+            rate_sp = dataclasses.replace(rate_sp, rates_frd_rps=rates)
         torque = self.rate.update(state, rate_sp, integrate=not self.ground_contact)
         rates = rate_sp.rates_frd_rps
         return TorqueThrustSetpoint(torque.time_us, torque.torque_frd_nm, torque.thrust_n, rates)
@@ -66,7 +81,8 @@ class InnerLoop:
         ground_contact: bool = False,
         vehicle: VehicleController | None = None,
     ) -> InnerLoopOutput:
-        """One 250 Hz step of ``vehicle`` (the cascade if None); ``ground_contact`` holds the integrators."""
+        """One 250 Hz step of ``vehicle`` (the cascade if None); ``ground_contact`` holds the cascade's
+        integrators and limits its body rates."""
         cascade = self.cascade
         cascade.ground_contact = ground_contact
         torque_sp = (vehicle or cascade).update(state, setpoint)

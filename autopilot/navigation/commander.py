@@ -129,8 +129,9 @@ class Commander:
         self._prearm_reasons = tuple(prearm_failures(health, self._home is not None))
         height_m = -self._pos[2] if health.ekf_healthy else math.nan
         was_landed = self._detector.landed
+        landing = self._armed and self._queue.active(t_s).kind == SegmentKind.DESCENT
         self._detector.update(
-            time_us, float(v[2]), math.hypot(float(v[0]), float(v[1])), height_m, thrust_fraction
+            time_us, float(v[2]), math.hypot(float(v[0]), float(v[1])), height_m, thrust_fraction, landing
         )
         if not self._armed:
             self._hold_where_estimated(t_s, state)
@@ -180,6 +181,13 @@ class Commander:
         """The land detector feels the ground (thrust low, no vertical motion) but has not yet
         confirmed the landing: the vehicle should keep level and stop pushing sideways."""
         return self._armed and self._detector.phase in (LandPhase.GROUND_CONTACT, LandPhase.MAYBE_LANDED)
+
+    @property
+    def touchdown(self) -> bool:
+        """From the land detector's touchdown (a landing descent meets the ground) or its ground contact
+        until the landing is confirmed: the vehicle should keep level, stop pushing sideways and turn
+        slowly, or it tips over."""
+        return self.ground_contact or (self._armed and self._detector.touchdown)
 
     @property
     def landed_state(self) -> int:

@@ -158,13 +158,14 @@ def test_solution_respects_acceleration_and_rate_constraints() -> None:
         plan = mpc.last_plan
         assert plan is not None and ctl.fallbacks == 0
         tol = 1e-2  # OSQP stops at eps = 1e-3 on scaled residuals
-        assert (plan.u_mps2 >= mpc.problem.u_min - tol).all() and (plan.u_mps2 <= mpc.problem.u_max + tol).all()
-        assert np.abs(plan.du_mps2[1:, :2]).max() <= mpc.problem.du_max_mps2 + tol
-        assert np.abs(plan.du_mps2[0, :2]).max() <= mpc.problem.du_first_max_mps2 + tol
+        problem = mpc.problem
+        assert (plan.u_mps2 >= problem.u_min - tol).all() and (plan.u_mps2 <= problem.u_max + tol).all()
+        assert np.abs(plan.du_mps2[1:, :2]).max() <= problem.du_max_mps2 + tol
+        assert np.abs(plan.du_mps2[0, :2]).max() <= problem.du_first_max_mps2 + tol
         for _ in range(5):
             plant.step(sp, 0.004)
-    assert np.abs(plan.u_mps2[:, :2]).max() == pytest.approx(mpc.problem.u_max[0], abs=0.01)  # tilt bound reached
-    assert plan.u_mps2[:, 2].min() == pytest.approx(mpc.problem.u_min[2], abs=0.01)  # thrust bound reached
+    assert np.abs(plan.u_mps2[:, :2]).max() == pytest.approx(problem.u_max[0], abs=0.01)  # tilt bound reached
+    assert plan.u_mps2[:, 2].min() == pytest.approx(problem.u_min[2], abs=0.01)  # thrust bound reached
     assert sp.thrust_n <= mpc.thrust_vector.thrust_max_n + 1e-9
 
 

@@ -76,3 +76,37 @@ def test_sliding_on_the_ground_is_contact_but_not_landed() -> None:
     detector, t_us = flying_detector()
     _, phases = run(detector, t_us, 3.0, thrust_fraction=0.1, speed_xy_mps=CONFIG.xy_vel_max_mps + 0.5)
     assert phases[-1] == LandPhase.GROUND_CONTACT and not detector.landed
+
+
+def test_a_landing_descent_that_stops_is_a_touchdown_at_once() -> None:
+    # GIVEN a landing descent at 0.7 m/s, 0.2 m above home
+    detector, t_us = flying_detector()
+    t_us, _ = run(detector, t_us, 1.0, vel_down_mps=0.7, height_m=0.2, landing=True)
+    assert not detector.touchdown
+    # WHEN the descent stops (the ground), thrust still at hover
+    detector.update(t_us, 0.05, 0.0, 0.0, 0.5, landing=True)
+    # THEN that very update is the touchdown, long before ground contact is confirmed; it holds
+    assert detector.touchdown and detector.phase == LandPhase.FLYING
+    t_us, _ = run(detector, t_us + STEP_US, 0.5, vel_down_mps=0.0, thrust_fraction=0.1, landing=True)
+    assert detector.touchdown
+    # AND ends once the landing is confirmed
+    run(detector, t_us, 2.0, vel_down_mps=0.0, thrust_fraction=0.1, landing=True)
+    assert detector.landed and not detector.touchdown
+
+
+def test_starting_a_descent_or_stopping_one_that_is_no_landing_is_no_touchdown() -> None:
+    # GIVEN a hover low down WHEN a landing descent begins (the speed rises from zero) THEN no touchdown
+    detector, t_us = flying_detector()
+    t_us, _ = run(detector, t_us, 0.5, vel_down_mps=0.0, height_m=1.0, landing=True)
+    for k in range(20):
+        detector.update(t_us, 0.035 * k, 0.0, 1.0, 0.45, landing=True)
+        t_us += STEP_US
+        assert not detector.touchdown
+    # GIVEN a descent that is not a landing WHEN it stops low down THEN no touchdown
+    t_us, _ = run(detector, t_us, 0.5, vel_down_mps=0.7, height_m=1.0)
+    run(detector, t_us, 0.5, vel_down_mps=0.0, height_m=1.0)
+    assert not detector.touchdown
+    # GIVEN a landing descent high up WHEN it stops THEN no touchdown (the ground is not there)
+    t_us, _ = run(detector, t_us, 0.5, vel_down_mps=0.7, height_m=10.0, landing=True)
+    run(detector, t_us, 0.1, vel_down_mps=0.0, height_m=10.0, landing=True)
+    assert not detector.touchdown
