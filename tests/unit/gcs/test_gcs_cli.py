@@ -30,7 +30,7 @@ def run_gcs(*args: str) -> subprocess.Popen[str]:
         (["fly-square", "--bogus"], "gcs: error: unrecognized arguments: --bogus"),
         (["fly-square", "--side", "ten"], "gcs fly-square: error: argument --side: 'ten' is not a number"),
         (["fly-square", "--alt", "-5"], "argument --alt: '-5' must be > 0"),
-        (["fly-square", "--controller", "lqr"], "argument --controller: invalid choice: 'lqr'"),
+        (["fly-square", "--controller", "nope"], "argument --controller: invalid choice: 'nope'"),
         (["status", "--connect", "udpout:127.0.0.1:70000"], "port '70000' is not a number 0-65535"),
         (["arm", "--connect", "tcp:127.0.0.1:5760"], "scheme 'tcp' is not udpout, udpin or udp"),
         (["param", "set", "NAV_ACC_RAD"], "gcs param set: error: the following arguments are required: VAL"),
