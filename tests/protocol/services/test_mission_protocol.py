@@ -221,7 +221,11 @@ def test_silent_ground_station_upload_times_out_after_the_retries_and_keeps_the_
             gcs.drain()
             gcs.mav.mission_count_send(1, 1, 5, MISSION)  # and then never sends an item
 
-            ack = await gcs.expect("MISSION_ACK", 1.0)
+            # (a late repeat of the first upload's ACCEPTED, answering a retried last item on a
+            # loaded machine, is not this upload's answer)
+            ack = await gcs.expect(
+                "MISSION_ACK", 1.0, where=lambda m: m.type != mavlink.MAV_MISSION_ACCEPTED
+            )
 
             assert ack is not None and ack.type == mavlink.MAV_MISSION_OPERATION_CANCELLED
             requests = [m for m in gcs.log if m.get_type() == "MISSION_REQUEST_INT"][-4:]
