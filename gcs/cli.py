@@ -117,6 +117,7 @@ def build_parser() -> OneLineArgumentParser:
         help=f"climb at this vehicle time, whole s since its boot ({DEFAULT_START_AT_S}; one seed is then "
         "one flight); 0 = as soon as ready",
     )
+    fly.add_argument("--no-plots", action="store_true", help="no PNG figures (logs and summary.json only)")
 
     status = command("status", "show the vehicle's state")
     status.add_argument("--watch", action="store_true", help="keep one line updated until Ctrl-C")
@@ -226,7 +227,10 @@ async def _run_connected(args: argparse.Namespace, action: Callable[[Vehicle], A
 
 def _fly_square(args: argparse.Namespace) -> int:
     flight = (args.side, args.alt, args.speed, args.controller)
-    opts = SquareOptions(args.connect, *flight, args.out, args.timeout, args.seed, start_at_s=args.start_at)
+    opts = SquareOptions(
+        args.connect, *flight, args.out, args.timeout, args.seed, start_at_s=args.start_at,
+        plots=not args.no_plots,
+    )
     outcome = asyncio.run(fly_and_log(opts, Progress()))
     if outcome.status != EXIT_OK:
         print(f"{PROG} fly-square: error: {outcome.message}", file=sys.stderr)

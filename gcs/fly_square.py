@@ -3,7 +3,8 @@
 Wait for the vehicle and its pre-arm checks, optionally choose the controller (CTRL_TYPE), upload
 takeoff → DO_CHANGE_SPEED → the square's corners (north, then east, back to home) → land, verify by
 download, arm, start, follow the flight live, and succeed only once the mission completed and the
-vehicle landed and disarmed. Logs go to the output folder as they come; summary and plots at the end.
+vehicle landed and disarmed. Logs go to the output folder as they come; summary and plots (unless
+``--no-plots``) at the end.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from flightkit.addresses import AddressError
+from flightkit.cli import READY_MARKER
 from flightkit.transport import mavlink
 from gcs.client import CommandDeniedError, FlightFailedError, GcsError, GcsTimeoutError, ParamError, Vehicle
 from gcs.client.connection import Listener
@@ -62,6 +64,7 @@ class SquareOptions:
     seed: int | None = None
     link_timeout_s: float = 5.0
     start_at_s: int = DEFAULT_START_AT_S
+    plots: bool = True
 
 
 async def _wait_home(vehicle: Vehicle) -> Home:
@@ -229,7 +232,8 @@ class Outcome:
 
 
 async def fly_and_log(opts: SquareOptions, progress: Progress) -> Outcome:
-    """Fly with logging; summary (and plots unless interrupted) are written whatever the outcome.
+    """Fly with logging; summary (and plots, unless interrupted or ``--no-plots``) are written whatever the
+    outcome.
 
     On cancellation (Ctrl-C) the logs are flushed, the summary says ``interrupted`` and the
     cancellation goes on.
@@ -269,6 +273,7 @@ async def _fly_logged(
         vehicle = await Vehicle.open(opts.connect, listeners, opts.link_timeout_s)
     except AddressError as exc:
         return Outcome(EXIT_USAGE, "failed", str(exc))
+    progress.note(f"{READY_MARKER} listening on {opts.connect} for the vehicle")  # for the launcher
     try:
         try:
             async with asyncio.timeout(opts.timeout_s) as deadline:
@@ -296,7 +301,7 @@ def write_results(
     log = read_flight_csv(opts.out_dir / "telemetry.csv")
     metrics = flight_metrics(log, opts.side_m, opts.alt_m)
     sim_s = float(log.time_s[-1] - log.time_s[0]) if len(log) > 1 else None
-    if outcome.status != EXIT_INTERRUPTED and len(log) > 1:
+    if opts.plots and outcome.status != EXIT_INTERRUPTED and len(log) > 1:
         label = (record["controller"] or "flight").upper()
         write_figures([Run(label, log, opts.side_m, opts.alt_m)], opts.out_dir)
     summary = {
