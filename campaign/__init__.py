@@ -1,0 +1,1 @@
+"""Campaigns: many seeded flights of the whole stack on a Dask cluster, one results table (``campaign``)."""
