@@ -54,7 +54,7 @@ def _run(args: argparse.Namespace) -> int:
         spec = load_spec(args.spec)
         flights = plan(spec)
     except SpecError as exc:
-        fail(PROG, str(exc))
+        fail(PROG, f"{args.spec}: {exc}")
     if args.out.exists() and not args.out.is_dir():
         fail(PROG, f"--out {args.out}: not a folder")
     shape = (f"{len(spec.conditions)} conditions × {len(spec.seeds)} seeds × "

@@ -44,7 +44,15 @@ from typing import Any
 import numpy as np
 from scipy.stats import truncnorm
 
-from campaign.programs import ArgumentsRefused, autopilot_controllers, autopilot_option, parse_gcs, parse_sitl
+from campaign.programs import (
+    ArgumentsRefused,
+    autopilot_controllers,
+    autopilot_option,
+    gcs_options,
+    parse_gcs,
+    parse_sitl,
+    sitl_options,
+)
 from launcher.params import param_refusal
 
 Scalar = bool | int | float | str
@@ -379,13 +387,12 @@ def parse_spec(text: str) -> CampaignSpec:
 
 
 def load_spec(path: Path) -> CampaignSpec:
-    """The spec in the file ``path``; :class:`SpecError` (prefixed with the file) if it cannot be flown."""
+    """The spec in the file ``path``; :class:`SpecError` if it cannot be read or is not a spec."""
     try:
-        return parse_spec(Path(path).read_text())
+        text = Path(path).read_text()
     except OSError as exc:
-        raise SpecError(f"{path}: {exc.strerror or exc}") from None
-    except SpecError as exc:
-        raise SpecError(f"{path}: {exc}") from None
+        raise SpecError(f"cannot read it: {exc.strerror or exc}") from None
+    return parse_spec(text)
 
 
 # ------------------------------------------------------------------------------------- the flights
@@ -395,12 +402,17 @@ def _arg(value: Scalar | list[Scalar]) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
+def _flag(name: str) -> str:
+    """The option of a spec key: ``mass_scale`` → ``--mass-scale``."""
+    return "--" + name.replace("_", "-")
+
+
 def _flags(values: list[tuple[str, Scalar | list[Scalar]]]) -> list[str]:
     """``--flag=value`` per item (``=``: a value may start with a minus), dashes for underscores; True a
     bare ``--flag``, False nothing."""
     argv: list[str] = []
     for name, value in values:
-        flag = "--" + name.replace("_", "-")
+        flag = _flag(name)
         if value is True:
             argv.append(flag)
         elif value is not False:
@@ -451,6 +463,16 @@ def plan(spec: CampaignSpec) -> list[Flight]:
         for name, value in c.params:
             if (reason := param_refusal(name, value)) is not None:
                 raise _fail(f"{key}.params.{name}", reason)
+    options = gcs_options(spec.mission_command)
+    if options is None:
+        raise _fail("mission.command", f"gcs has no command {spec.mission_command!r}")
+    for name, _ in spec.mission:
+        if _flag(name) not in options:
+            raise _fail(f"mission.{name}", f"gcs {spec.mission_command} has no option {_flag(name)}")
+    for ci, condition in enumerate(spec.conditions):
+        for name, _ in condition.sitl:
+            if _flag(name) not in sitl_options():
+                raise _fail(f"conditions[{ci}].sitl.{name}", f"sitl has no option {_flag(name)}")
     mission = [spec.mission_command, *_flags(list(spec.mission))]
     try:
         parse_gcs(mission)

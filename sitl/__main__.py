@@ -58,7 +58,7 @@ def _seed(text: str) -> int:
     return int(text)
 
 
-def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+def build_parser() -> OneLineArgumentParser:
     """The command line (one clear line and exit 2 on a bad flag or value)."""
     positive = _number(lambda v: v > 0.0 and v != float("inf"), "> 0")
     non_negative = _number(lambda v: 0.0 <= v < float("inf"), ">= 0")
@@ -78,7 +78,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     add("--gps-latency-ms", type=non_negative, default=0.0, help="GPS delivery latency (%(default)g)")
     add("--no-noise", action="store_true", help="turn every sensor noise, bias and gust off")
     add("--verbose", action="store_true", help="debug logging")
-    return p.parse_args(argv)
+    return p
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """The parsed command line (one clear line and exit 2 on a bad flag or value)."""
+    return build_parser().parse_args(argv)
 
 
 def build_config(args: argparse.Namespace) -> PlantConfig:

@@ -23,6 +23,14 @@ from tests.conftest import processes_mentioning
 T = TypeVar("T")
 PLANT_HOME = (47.397742, 8.545594, 488.0)
 """The plant's default ``--home`` (lat °, lon °, alt m AMSL): where the vehicle truly starts."""
+SINCE_ARMING = frozenset({
+    "armed_time_s", "takeoff_liftoff_time_s", "ekf_pos_rmse_m", "ekf_pos_horizontal_rmse_m",
+    "ekf_pos_vertical_rmse_m", "ekf_att_rmse_deg",
+    # the estimate's liftoff: its altitude at arming + 0.1 m
+    "est_takeoff_rise_time_s", "est_takeoff_settling_time_2pct_s", "est_takeoff_settling_time_5pct_s",
+})
+"""summary.json metrics referenced to the instant of arming, which follows the ground station's wall-clock
+timing: all others are the same for the same seed."""
 
 
 def free_tcp_port() -> int:

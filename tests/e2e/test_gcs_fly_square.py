@@ -29,7 +29,7 @@ from gcs.wpl import read_wpl, write_wpl
 from launcher.ports import free_udp_ports
 from launcher.stack import Stack
 from tests.conftest import ROOT, run_command
-from tests.e2e.live import first, leftover_processes
+from tests.e2e.live import SINCE_ARMING, first, leftover_processes
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(300)]
 SIDE_M, ALT_M, SPEED_MPS = 10.0, 5.0, 2.0
@@ -144,13 +144,7 @@ def test_the_same_seed_flies_the_same_flight(flights: dict[str, tuple[int, Path]
     for summary in (first, second):
         assert (summary["start_at_s"], summary["launch_grid_s"]) == (20, 1.0)
         assert 19.1 <= summary["start_acked_vehicle_time_s"] < 20.0
-    since_arming = {  # figures referenced to the instant of arming, which follows this station's timing
-        "armed_time_s", "takeoff_liftoff_time_s", "ekf_pos_rmse_m", "ekf_pos_horizontal_rmse_m",
-        "ekf_pos_vertical_rmse_m", "ekf_att_rmse_deg",
-        # the estimate's liftoff: its altitude at arming + 0.1 m
-        "est_takeoff_rise_time_s", "est_takeoff_settling_time_2pct_s", "est_takeoff_settling_time_5pct_s",
-    }
-    flown = {k: v for k, v in first["metrics"].items() if k not in since_arming}
+    flown = {k: v for k, v in first["metrics"].items() if k not in SINCE_ARMING}
     assert {k: second["metrics"][k] for k in flown} == pytest.approx(flown, rel=1e-9, abs=1e-12)
 
 
