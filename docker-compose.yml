@@ -2,6 +2,10 @@
 # flies the square once; the run folder lands in ./runs on the host.
 # Without an image registry: ../shared/tools/local-docker, then
 #   BASE_IMAGE=sitl-base:bookworm docker-compose up --build --abort-on-container-exit --exit-code-from gcs
+#
+# docker compose --profile campaign up --build --abort-on-container-exit --exit-code-from campaign campaign
+# flies a campaign (CAMPAIGN_SPEC, bench/campaigns/nominal.toml) on a Dask scheduler and two workers, all
+# on the host's loopback; results.parquet and the run folders land in ./campaigns/<spec name> on the host.
 x-image: &image
   build:
     context: .
@@ -27,3 +31,24 @@ services:
     volumes:
       - ./runs:/app/runs
     command: ["sh", "-c", "gcs fly-square --connect udpin:0.0.0.0:14550 --side 10 --alt 5 --speed 2 --controller ${CONTROLLER:-mpc} --seed ${SEED:-0} --timeout 600 --out /app/runs/compose-$$(date +%Y%m%d-%H%M%S)"]
+
+  # the campaign profile: a Dask scheduler, two single-threaded workers, and `campaign run` against them
+  dask-scheduler:
+    <<: *image
+    profiles: [campaign]
+    command: ["dask", "scheduler", "--host", "127.0.0.1", "--port", "8786", "--dashboard-address", "127.0.0.1:8787"]
+  dask-worker-1: &worker
+    <<: *image
+    profiles: [campaign]
+    depends_on: [dask-scheduler]
+    volumes:
+      - ./campaigns:/app/campaigns  # the run folders: the same path in every container
+    command: ["dask", "worker", "tcp://127.0.0.1:8786", "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"]
+  dask-worker-2: *worker
+  campaign:
+    <<: *image
+    profiles: [campaign]
+    depends_on: [dask-worker-1, dask-worker-2]
+    volumes:
+      - ./campaigns:/app/campaigns
+    command: ["sh", "-c", "spec=$${CAMPAIGN_SPEC:-bench/campaigns/nominal.toml}; campaign run $$spec --out /app/campaigns/$$(basename $$spec .toml) --scheduler tcp://127.0.0.1:8786 && campaign report /app/campaigns/$$(basename $$spec .toml)"]

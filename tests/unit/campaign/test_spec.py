@@ -137,3 +137,12 @@ def test_bad_flags_are_one_line_and_exit_2(argv: list[str], capsys: pytest.Captu
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(("campaign: error: ", "campaign run: error: ")), err
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).parents[3] / "bench" / "campaigns").glob("*.toml")),
+                         ids=lambda p: p.name)
+def test_the_benchmark_campaigns_can_be_flown(path: Path) -> None:
+    from campaign.spec import load_spec
+
+    flights = plan(load_spec(path))
+    assert flights and all(f.mission_args[0] == "fly-square" for f in flights)
