@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import json
 import time
+import urllib.request
 import uuid
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ from campaign.spec import CampaignSpec, Flight
 from launcher.cpus import own_cpus
 
 DASHBOARD_ADDRESS = "127.0.0.1:8787"
+DASHBOARD_PROBE_S = 2.0
 STOP_WAIT_S = 15.0
 """After Ctrl-C, how long the workers get to stop their stacks before the client goes."""
 CAMPAIGN_FILE = "campaign.json"
@@ -56,10 +58,17 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Client]:
 
 
 def dashboard_link(client: Client) -> str | None:
-    """The Dask dashboard's address, None if the scheduler runs none (it needs bokeh)."""
+    """The Dask dashboard's address if it is up, else None: the scheduler's web server also runs
+    without it (``--no-dashboard``: 404; without bokeh: a page saying it needs bokeh)."""
     if "dashboard" not in client.scheduler_info().get("services", {}):
         return None
-    return str(client.dashboard_link)
+    link = str(client.dashboard_link)
+    try:
+        with urllib.request.urlopen(link, timeout=DASHBOARD_PROBE_S) as answer:
+            up = answer.status == 200 and b"needs bokeh" not in answer.read(4096)
+    except (OSError, ValueError):
+        return None
+    return link if up else None
 
 
 @dataclass(frozen=True)

@@ -38,9 +38,16 @@ alt = 2
 CLUSTER_READY_S = 60.0
 
 
+def _interruptible() -> None:
+    """In the child: Ctrl-C raises KeyboardInterrupt, as in a terminal (a shell's background job, such as
+    a test run started with ``&``, hands its children SIGINT ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _spawn(argv: list[str], log: Path) -> subprocess.Popen[bytes]:
     with open(log, "wb") as out:
-        return subprocess.Popen(argv, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+        return subprocess.Popen(argv, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
+                                preexec_fn=_interruptible)
 
 
 def _kill(proc: subprocess.Popen[bytes]) -> None:
