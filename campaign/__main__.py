@@ -48,7 +48,8 @@ def build_parser() -> OneLineArgumentParser:
 
 def _run(args: argparse.Namespace) -> int:
     from campaign import runner
-    from campaign.spec import SpecError, load_spec, plan
+    from campaign.flights import plan
+    from campaign.spec import SpecError, load_spec
 
     try:
         spec = load_spec(args.spec)

@@ -1,7 +1,7 @@
 """One campaign flight on the worker that runs it: a whole stack through the launcher, then its row.
 
 :func:`fly` is the plain function a campaign submits to Dask, one call per flight: small arguments in
-(the :class:`~campaign.spec.Flight`, the campaign folder), one results row out. The run folder stays
+(the :class:`~campaign.flights.Flight`, the campaign folder), one results row out. The run folder stays
 where the worker wrote it (``DIR/runs/<condition>/<controller>/<seed>/``; on a cluster, ``DIR`` must
 be a path every worker can write, shared or not). A flight that fails is a row with its reason, never
 an exception; only a campaign stopped by the user (:func:`stop`) returns None.
@@ -21,8 +21,8 @@ from typing import Any
 
 from distributed import get_worker
 
+from campaign.flights import STACK_SPEED, Flight
 from campaign.results import flight_row
-from campaign.spec import Flight
 from launcher.params import store_params
 from launcher.process import ComponentError
 from launcher.stack import Stack
@@ -65,21 +65,26 @@ async def _fly_stack(flight: Flight, run_dir: Path) -> tuple[str, str]:
     gcs_timeout_s = flight.timeout_s + GCS_TIMEOUT_MARGIN_S
     gcs_args = [*flight.mission_args, "--out", str(run_dir), "--timeout", f"{gcs_timeout_s:g}"]
     stack = Stack(
-        run_dir, controller=flight.controller_type, seed=flight.seed, sitl_args=list(flight.sitl_args),
+        run_dir, controller=flight.controller_type, seed=flight.seed, speed=STACK_SPEED,
+        sitl_args=list(flight.sitl_args),
         autopilot_args=["--params", flight.params_file] if flight.params_file else [], gcs_args=gcs_args,
     )
     if flight.params:
         store_params(stack.state_dir, dict(flight.params))
-    try:
-        async with asyncio.timeout(flight.timeout_s):
-            async with stack:
+    code, timed_out = 0, False
+    async with contextlib.AsyncExitStack() as running:  # stops the stack outside the timeout
+        try:
+            async with asyncio.timeout(flight.timeout_s):
+                await running.enter_async_context(stack)
                 code = await stack.wait_gcs()
-    except TimeoutError:
+        except TimeoutError:
+            timed_out = True
+        except ComponentError as exc:
+            return "failed", str(exc)
+    if timed_out:
         gcs = next((c for c in stack.components if c.name == "gcs"), None)
         last = f"; the ground station said last: {gcs.last_line()}" if gcs is not None else ""
         return "timeout", f"not done within {flight.timeout_s:g} s (wall): every process stopped{last}"
-    except ComponentError as exc:
-        return "failed", str(exc)
     if code != 0:
         summary = _summary(run_dir)
         return "failed", summary["message"] if summary else f"gcs exited with code {code}, no summary"

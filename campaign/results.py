@@ -24,7 +24,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from campaign.spec import Flight
+from campaign.flights import Flight
 
 TABLE = "results.parquet"
 PARTS = "results.parts"

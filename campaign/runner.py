@@ -23,9 +23,10 @@ from pathlib import Path
 from distributed import Client, LocalCluster, as_completed
 
 from campaign import flight as flight_task
+from campaign.flights import Flight
 from campaign.progress import CampaignProgress
 from campaign.results import Results, flight_row
-from campaign.spec import CampaignSpec, Flight
+from campaign.spec import CampaignSpec
 from launcher.cpus import own_cpus
 
 DASHBOARD_ADDRESS = "127.0.0.1:8787"

@@ -169,10 +169,20 @@ class Stack:
                 task.cancel()
 
     async def stop(self) -> None:
-        """Stop every component, the ground station first; then give the ports and the CPU back."""
-        try:
-            for component in sorted(reversed(self.components), key=lambda c: c.name != "gcs"):
-                await component.stop()
-        finally:
-            for lease in self._leases:
-                lease.release()
+        """Stop every component, the ground station first; then give the ports and the CPU back.
+
+        A cancellation meanwhile (a timeout, a second Ctrl-C) does not cut it short: every process is
+        gone before the cancellation goes on.
+        """
+        cancelled = False
+        for component in sorted(reversed(self.components), key=lambda c: c.name != "gcs"):
+            while True:
+                try:
+                    await component.stop()
+                    break
+                except asyncio.CancelledError:
+                    cancelled = True
+        for lease in self._leases:
+            lease.release()
+        if cancelled:
+            raise asyncio.CancelledError

@@ -8,8 +8,9 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from campaign.flights import plan
 from campaign.results import TABLE, Results, flight_row
-from campaign.spec import parse_spec, plan
+from campaign.spec import parse_spec
 from campaign.stats import mean_ci, paired_ratio, summarize
 
 SPEC = ('name = "t"\ncontrollers = ["mpc", "pid"]\nseeds = [0, 1]\n'

@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from campaign.__main__ import main
-from campaign.spec import SpecError, parse_spec, plan
+from campaign.flights import plan
+from campaign.spec import SpecError, parse_spec
 
 BASE = """
 name = "t"
