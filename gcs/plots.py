@@ -47,12 +47,18 @@ class Run:
     controller: str | None = None  # a flightkit.controllers name, or None if not known
 
 
-def color_of(index: int, run: Run) -> str:
-    """The colour of the run's controller (flightkit.controllers), others from a fixed cycle."""
+def controller_color(index: int, controller: str | None) -> str:
+    """The colour of the controller called ``controller`` (flightkit.controllers); any other name or
+    None the ``index``-th of a fixed cycle."""
     for c in CONTROLLERS:
-        if c.name == run.controller:
+        if c.name == controller:
             return c.color
     return OTHER_COLORS[index % len(OTHER_COLORS)]
+
+
+def color_of(index: int, run: Run) -> str:
+    """The colour of the run's controller, others from a fixed cycle (:func:`controller_color`)."""
+    return controller_color(index, run.controller)
 
 
 def flight_window(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
