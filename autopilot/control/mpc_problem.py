@@ -264,8 +264,8 @@ class PreviewController(ABC):
             cfg.tau_drift_s, cfg.drift_max_mps,
         )
         self.mass = MassEstimator(cfg.tau_mass_s)
-        self._u_applied = np.zeros(3)
-        self._prev: tuple[int, np.ndarray, np.ndarray] | None = None
+        self._u_applied: np.ndarray  # the command applied last (NED m/s²), set by reset and applied
+        self._prev: tuple[int, np.ndarray, np.ndarray] | None  # the last estimate observed (t µs, p, v)
         self.reset(EstimatedState(time_us=0), None)
 
     @abstractmethod
