@@ -9,7 +9,7 @@ reference), with the inequality rows removed: an equality-constrained QP
     [A_eq  0 ] [λ] = [ b]      so   u_0 = G_q q + G_b b
 
 with G the rows of the KKT matrix's inverse that give u_0 = z_1[3] per axis. G is computed once at
-construction (one factorisation of the symmetric KKT matrix); each step is two matrix-vector products.
+construction (one sparse LU factorisation of the KKT matrix); each step is two matrix-vector products.
 With the Riccati terminal weight this is the infinite-horizon LQR, and through the horizon's
 reference its finite-horizon preview feed-forward. The command is then clipped at the MPC's bounds:
 Δu_0 horizontally at the body-rate bound, u_0 at the thrust and tilt box. Whenever no bound is active
@@ -26,8 +26,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import scipy.linalg
 import scipy.sparse as sp
+import scipy.sparse.linalg
 
 from autopilot.control.interface import SolverStats
 from autopilot.control.mpc_problem import MpcConfig, PreviewController
@@ -83,9 +83,9 @@ def _u0_gains(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(G_q, G_b), each (3, ·): u_0 = G_q q + G_b b at the optimum of ``½ xᵀ P x + qᵀ x, A_eq x = b``."""
     n_vars, n_eq = cost.shape[0], dynamics.shape[0]
-    kkt = sp.bmat([[cost, dynamics.T], [dynamics, None]], format="csc").toarray()
+    kkt = sp.bmat([[cost, dynamics.T], [dynamics, None]], format="csc")
     unit = np.zeros((n_vars + n_eq, len(u0_index)))
     unit[u0_index, np.arange(len(u0_index))] = 1.0
     # The KKT matrix is symmetric, so the rows of its inverse picking u_0 are its solves for unit vectors.
-    rows = scipy.linalg.solve(kkt, unit, assume_a="sym").T
+    rows = scipy.sparse.linalg.splu(kkt).solve(unit).T
     return -rows[:, :n_vars], rows[:, n_vars:].copy()
