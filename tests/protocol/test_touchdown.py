@@ -19,9 +19,9 @@ import pytest
 from autopilot.app import CONFIG_CLASSES
 from autopilot.control.inner_loop import TOUCHDOWN_RATE_MAX_DPS
 from autopilot.flight import FlightCore
-from autopilot.hil import GeodeticOrigin, HilLink
+from autopilot.hil import HilLink
 from autopilot.paramspec import specs_of
-from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
+from autopilot.topics import BaroSample, GnssFix, ImuSample, MagSample
 from flightkit.addresses import LinkAddress
 from flightkit.airframe import load_airframe
 from flightkit.controllers import controller_info, controller_names
@@ -63,11 +63,8 @@ class LandingFlight:
         self._landing_from_s: float | None = None
         self._hover_from_s: float | None = None
 
-    def on_origin(self, origin: GeodeticOrigin) -> None:
-        self.core.commander.set_home(origin.lat_deg, origin.lon_deg, origin.alt_m)
-
-    def on_gps(self, gps: GpsSample) -> None:
-        self.core.on_gps(gps)
+    def on_gps(self, fix: GnssFix) -> None:
+        self.core.on_gps(fix)
 
     def on_imu_frame(
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
@@ -103,7 +100,7 @@ async def fly_landing(controller: str) -> list[Step]:
     (port,) = free_udp_ports(1)
     await bridge.open("127.0.0.1", port)
     flight = LandingFlight(controller, plant)
-    link = HilLink(LinkAddress("udpout", "127.0.0.1", port), 1, flight, lambda msg: None, flight.on_origin)
+    link = HilLink(LinkAddress("udpout", "127.0.0.1", port), 1, flight, lambda msg: None)
     await link.open()
     running = asyncio.create_task(bridge.run())
     try:
