@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,9 +47,6 @@ from autopilot.paramspec import param
 from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHorizon
 from flightkit.airframe import Airframe, load_airframe
 from flightkit.frames import GRAVITY_MPS2
-
-SOLVE_TIME_SAMPLES = 65536
-"""How many solve times are kept for benchmarks."""
 
 _OBSERVER_GAP_MAX_US = 100_000  # a longer gap between calls restarts the observer's prediction
 
@@ -153,8 +149,6 @@ class MpcPositionController:
 
         self.solves = 0
         self.solve_failures = 0
-        self.solve_times_s: deque[float] = deque(maxlen=SOLVE_TIME_SAMPLES)
-        self.iterations: deque[int] = deque(maxlen=SOLVE_TIME_SAMPLES)
         self.last_solve_time_s = 0.0
         self.last_iterations = 0
         self.last_status = "not run"
@@ -354,8 +348,6 @@ class MpcPositionController:
         self.last_solve_time_s = elapsed_s
         self.last_iterations = int(info.iter)
         self.last_status = str(info.status)
-        self.solve_times_s.append(elapsed_s)
-        self.iterations.append(self.last_iterations)
         x = res.x
         ok = (
             int(info.status_val) == int(osqp.SolverStatus.OSQP_SOLVED)
