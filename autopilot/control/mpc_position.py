@@ -18,7 +18,6 @@ not finite; ``solve_failures`` counts the QPs not solved.
 from __future__ import annotations
 
 import time
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,9 +29,6 @@ from autopilot.control.mpc_model import AUG_STATES
 from autopilot.control.mpc_problem import MpcConfig, PreviewController
 from autopilot.control.thrust_vector import ThrustVectorConfig
 from flightkit.airframe import Airframe
-
-SOLVE_TIME_SAMPLES = 65536
-"""How many solve times are kept for benchmarks."""
 
 
 @dataclass
@@ -58,8 +54,6 @@ class MpcPositionController(PreviewController):
         self._setup_qp()
         self.solves = 0
         self.solve_failures = 0
-        self.solve_times_s: deque[float] = deque(maxlen=SOLVE_TIME_SAMPLES)
-        self.iterations: deque[int] = deque(maxlen=SOLVE_TIME_SAMPLES)
         self.last_solve_time_s = 0.0
         self.last_iterations = 0
         self.last_status = "not run"
@@ -111,8 +105,6 @@ class MpcPositionController(PreviewController):
         self.last_solve_time_s = elapsed_s
         self.last_iterations = int(info.iter)
         self.last_status = str(info.status)
-        self.solve_times_s.append(elapsed_s)
-        self.iterations.append(self.last_iterations)
         x = res.x
         ok = (
             int(info.status_val) == int(osqp.SolverStatus.OSQP_SOLVED)
