@@ -31,6 +31,8 @@ from launcher.cpus import own_cpus
 
 DASHBOARD_ADDRESS = "127.0.0.1:8787"
 DASHBOARD_PROBE_S = 2.0
+CONNECT_TIMEOUT = "30s"
+"""How long ``--scheduler`` may take to answer (a scheduler container may still be starting)."""
 STOP_WAIT_S = 15.0
 """After Ctrl-C, how long the workers get to stop their stacks before the client goes."""
 CAMPAIGN_FILE = "campaign.json"
@@ -45,7 +47,7 @@ def default_workers() -> int:
 def connect(scheduler: str | None, workers: int | None) -> Iterator[Client]:
     """A client of the scheduler at ``scheduler``, or of a local cluster of ``workers`` processes."""
     if scheduler is not None:
-        with Client(scheduler, timeout="10s") as client:
+        with Client(scheduler, timeout=CONNECT_TIMEOUT) as client:
             yield client
         return
     with (
