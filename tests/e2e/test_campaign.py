@@ -152,19 +152,26 @@ def test_the_rows_equal_those_of_the_same_spec_on_a_local_cluster(flown: dict) -
         assert_same_flight(a, b, key)
 
 
-def test_a_campaign_flight_is_the_flight_the_launcher_flies_for_that_seed(
-    flown: dict, tmp_path: Path  # type: ignore[type-arg]
-) -> None:
-    row = rows(flown["root"] / "dask")[("nominal", "pid", 1)]
+def test_a_campaign_flight_is_the_flight_flystack_flies_for_that_seed(scheduler: str, tmp_path: Path) -> None:
+    # GIVEN a campaign flight climbing at 20 s, the start `flystack fly` uses (its ground station, started
+    # after the autopilot, may be set up only after 8 s: tests/e2e fly the default start)
+    spec = tmp_path / "one.toml"
+    spec.write_text(SPEC.replace('["mpc", "pid"]', '["pid"]').replace("[0, 1]", "[1]") + "start_at = 20\n")
+    done, _ = campaign("run", str(spec), "--out", str(tmp_path / "campaign"), "--scheduler", scheduler)
+    assert done.returncode == 0, done.stderr
+    (row,) = rows(tmp_path / "campaign").values()
 
+    # WHEN the launcher flies that seed as `flystack fly` does
     async def fly() -> int:
-        async with Stack(tmp_path, controller="pid", seed=1) as stack:
-            return await stack.run_gcs(["fly-square", "--side", "4", "--alt", "2", "--start-at", "8",
-                                        "--controller", "pid", "--seed", "1", "--out", str(tmp_path)])
+        async with Stack(tmp_path / "flystack", controller="pid", seed=1) as stack:
+            return await stack.run_gcs(["fly-square", "--side", "4", "--alt", "2", "--controller", "pid",
+                                        "--seed", "1", "--out", str(tmp_path / "flystack")])
 
     assert asyncio.run(fly()) == 0
-    metrics = json.loads((tmp_path / "summary.json").read_text())["metrics"]
-    assert_same_flight(row, metrics, "a flight of the launcher")
+    # THEN both flew the same flight
+    summary = json.loads((tmp_path / "flystack" / "summary.json").read_text())
+    assert summary["start_acked_vehicle_time_s"] < 20 and row["start_acked_vehicle_time_s"] < 20
+    assert_same_flight(row, summary["metrics"], "a flight of the launcher")
 
 
 def test_the_same_command_again_flies_nothing_and_is_quick(flown: dict, scheduler: str) -> None:  # type: ignore[type-arg]
