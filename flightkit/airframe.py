@@ -1,7 +1,8 @@
 """The airframe description, loaded from a TOML data file (default: the paper's Table 2).
 
 The plant builds its true airframe from it (scaled by ``--mass-scale`` / ``--inertia-scale``); the
-autopilot uses the unscaled file as its nominal model.
+autopilot uses the unscaled file as its nominal model. The file's ``[battery]`` table describes the
+flight pack (:class:`BatteryPack`, :func:`load_battery_pack`), which only the plant models.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 from flightkit.frames import GRAVITY_MPS2
 
 PAPER_AIRFRAME_PATH = Path(__file__).with_name("airframes") / "paper_quad.toml"
+BATTERY_TABLE = "battery"
 
 
 @dataclass(frozen=True)
@@ -61,13 +63,74 @@ class Airframe:
         )
 
 
-def load_airframe(path: Path = PAPER_AIRFRAME_PATH) -> Airframe:
-    """Load an airframe file; unknown or missing keys raise ``ValueError`` naming them."""
+@dataclass(frozen=True)
+class BatteryPack:
+    """A LiPo flight pack and the electrical side of the motors (units in the names).
+
+    ``cell_ocv_v`` is the resting voltage of one cell at the states of charge ``cell_ocv_soc``
+    (0 empty … 1 full, increasing), linear in between.
+    """
+
+    cells: int
+    capacity_mah: float
+    internal_resistance_ohm: float
+    motor_efficiency: float
+    avionics_power_w: float
+    speed_reference_voltage_v: float
+    cell_ocv_soc: tuple[float, ...]
+    cell_ocv_v: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        soc, ocv = self.cell_ocv_soc, self.cell_ocv_v
+        if len(soc) < 2 or len(soc) != len(ocv) or soc[0] != 0.0 or soc[-1] != 1.0:
+            raise ValueError("cell_ocv_soc must run from 0 to 1 with one cell_ocv_v per point")
+        if any(b <= a for a, b in zip(soc, soc[1:], strict=False)):
+            raise ValueError("cell_ocv_soc must increase")
+        if self.cells < 1 or self.capacity_mah <= 0.0 or self.internal_resistance_ohm < 0.0:
+            raise ValueError("a pack needs cells >= 1, capacity_mah > 0 and internal_resistance_ohm >= 0")
+        if not 0.0 < self.motor_efficiency <= 1.0 or self.speed_reference_voltage_v <= 0.0:
+            raise ValueError("motor_efficiency must be in (0, 1] and speed_reference_voltage_v > 0")
+
+    @property
+    def full_voltage_v(self) -> float:
+        """Resting voltage of the full pack (V)."""
+        return self.cells * self.cell_ocv_v[-1]
+
+
+def _read(path: Path) -> dict[str, object]:
     with open(path, "rb") as f:
-        data = tomllib.load(f)
-    names = {f.name for f in dataclasses.fields(Airframe)}
+        return tomllib.load(f)
+
+
+def _check_keys(path: Path, what: str, data: dict[str, object], cls: type) -> None:
+    names = {f.name for f in dataclasses.fields(cls)}
     if set(data) != names:
         raise ValueError(
-            f"{path}: missing {sorted(names - set(data))}, unknown {sorted(set(data) - names)}"
+            f"{path}{what}: missing {sorted(names - set(data))}, unknown {sorted(set(data) - names)}"
         )
-    return Airframe(**{k: float(v) for k, v in data.items()})
+
+
+def load_airframe(path: Path = PAPER_AIRFRAME_PATH) -> Airframe:
+    """Load an airframe file; unknown or missing keys raise ``ValueError`` naming them."""
+    data = {k: v for k, v in _read(path).items() if k != BATTERY_TABLE}
+    _check_keys(path, "", data, Airframe)
+    return Airframe(**{k: float(v) for k, v in data.items()})  # type: ignore[arg-type]
+
+
+def load_battery_pack(path: Path = PAPER_AIRFRAME_PATH) -> BatteryPack:
+    """The ``[battery]`` table of an airframe file; a missing table, or unknown, missing or
+    inconsistent keys raise ``ValueError``."""
+    data = _read(path).get(BATTERY_TABLE)
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: no [{BATTERY_TABLE}] table")
+    _check_keys(path, f" [{BATTERY_TABLE}]", data, BatteryPack)
+    return BatteryPack(
+        cells=int(data["cells"]),
+        capacity_mah=float(data["capacity_mah"]),
+        internal_resistance_ohm=float(data["internal_resistance_ohm"]),
+        motor_efficiency=float(data["motor_efficiency"]),
+        avionics_power_w=float(data["avionics_power_w"]),
+        speed_reference_voltage_v=float(data["speed_reference_voltage_v"]),
+        cell_ocv_soc=tuple(float(v) for v in data["cell_ocv_soc"]),
+        cell_ocv_v=tuple(float(v) for v in data["cell_ocv_v"]),
+    )

@@ -10,9 +10,11 @@ import signal
 from collections.abc import Callable, Sequence
 
 from flightkit.addresses import AddressError, parse_host_port
-from flightkit.airframe import load_airframe
+from flightkit.airframe import load_airframe, load_battery_pack
 from flightkit.cli import READY_MARKER, OneLineArgumentParser, fail, setup_logging
+from sitl.battery import BatteryConfig
 from sitl.bridge import HilBridge
+from sitl.motor_failures import MotorFailure, parse_motor_failure
 from sitl.plant import Home, Plant, PlantConfig, frame_timing
 from sitl.sensors.gps import GpsConfig
 from sitl.sensors.imu import ImuConfig
@@ -58,6 +60,13 @@ def _seed(text: str) -> int:
     return int(text)
 
 
+def _motor_failure(text: str) -> MotorFailure:
+    try:
+        return parse_motor_failure(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """The command line (one clear line and exit 2 on a bad flag or value)."""
     positive = _number(lambda v: v > 0.0 and v != float("inf"), "> 0")
@@ -77,6 +86,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     add("--imu-rate-hz", type=positive, default=ImuConfig.rate_hz, help="IMU (HIL_SENSOR) rate (%(default)g)")
     add("--gps-latency-ms", type=non_negative, default=0.0, help="GPS delivery latency (%(default)g)")
     add("--no-noise", action="store_true", help="turn every sensor noise, bias and gust off")
+    add("--battery-capacity-mah", type=positive, default=None,
+        help=f"capacity of the flight pack, mAh (the airframe file's: {load_battery_pack().capacity_mah:g})")
+    add("--battery-sag", action="store_true",
+        help="the pack's voltage under load limits the motors' maximum speed (off: it only drains)")
+    add("--motor-failure", type=_motor_failure, action="append", default=[], metavar="N:FRACTION[@T_S]",
+        help="motor N (1-4) gives FRACTION of its thrust (0: off) from T_S s of sim time (0); repeatable")
     add("--verbose", action="store_true", help="debug logging")
     return p.parse_args(argv)
 
@@ -85,6 +100,9 @@ def build_config(args: argparse.Namespace) -> PlantConfig:
     """The plant configuration of parsed arguments; ValueError on inconsistent rates."""
     frame_timing(args.physics_rate_hz, args.imu_rate_hz)
     airframe = load_airframe().scaled(args.mass_scale, args.inertia_scale)
+    battery = BatteryConfig(load_battery_pack(), sag=args.battery_sag)
+    if args.battery_capacity_mah is not None:
+        battery = battery.with_capacity(args.battery_capacity_mah)
     config = PlantConfig(
         airframe=airframe,
         home=args.home,
@@ -93,6 +111,8 @@ def build_config(args: argparse.Namespace) -> PlantConfig:
         physics_rate_hz=args.physics_rate_hz,
         imu=dataclasses.replace(ImuConfig(), rate_hz=args.imu_rate_hz),
         gps=GpsConfig(latency_ms=args.gps_latency_ms),
+        battery=battery,
+        motor_failures=tuple(args.motor_failure),
     )
     return config.noiseless() if args.no_noise else config
 
@@ -108,13 +128,17 @@ async def serve(args: argparse.Namespace, config: PlantConfig, log: logging.Logg
     try:
         assert bridge.link is not None
         log.info("%s listening on %s:%d for the autopilot", READY_MARKER, host, bridge.link.local_port)
-        a = config.airframe
+        a, battery = config.airframe, config.battery
+        assert battery is not None
         log.info(
             "seed %d, speed %g, home %.7f,%.7f,%.1f m, wind %s m/s, mass %.3f kg, inertia scale %g, "
-            "physics %g Hz, IMU %g Hz, GPS latency %g ms%s",
+            "physics %g Hz, IMU %g Hz, GPS latency %g ms, battery %dS %g mAh%s%s%s",
             config.seed, args.speed, config.home.lat_deg, config.home.lon_deg, config.home.alt_m,
             ",".join(f"{v:g}" for v in config.wind.mean_ned_mps), a.mass_kg, args.inertia_scale,
             config.physics_rate_hz, config.imu.rate_hz, config.gps.latency_ms,
+            battery.pack.cells, battery.pack.capacity_mah, " with sag" if battery.sag else "",
+            "".join(f", motor {f.motor} at {f.thrust_frac:g} of thrust from {f.at_s:g} s"
+                    for f in config.motor_failures),
             ", no noise" if args.no_noise else "",
         )
         await bridge.run()

@@ -7,7 +7,9 @@ ones are ignored), re-sends the same bytes after a short wall-clock timeout, and
 the plant. The loop runs in the receive callback: an answer advances the plant and sends the next
 frame at once, with no task switch in between. A HEARTBEAT from a new address (a restarted
 autopilot) makes that address the peer and gets it the pending frame at once. ``speed`` > 0
-throttles simulated time to ``speed`` × wall time.
+throttles simulated time to ``speed`` × wall time. A COMMAND_LONG MAV_CMD_INJECT_FAILURE for unit
+motor from the peer (the autopilot forwarding a ground station's) fails a motor from the pending
+frame on (:func:`sitl.motor_failures.failures_of_command`).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from dataclasses import dataclass
 from flightkit.addresses import LinkAddress
 from flightkit.transport import MavlinkUdp, mavlink
 from sitl.dynamics import MotorCommands
+from sitl.motor_failures import failures_of_command
 from sitl.plant import Plant
 
 log = logging.getLogger("sitl.bridge")
@@ -43,6 +46,7 @@ class BridgeStats:
     ignored_answers: int = 0  # stale or duplicate: not for the pending frame
     nan_controls: int = 0
     peer_changes: int = 0
+    failures_injected: int = 0
 
 
 class HilBridge:
@@ -105,7 +109,8 @@ class HilBridge:
         return (
             f"sim time {p.time_s:.3f} s, frames {s.frames_answered}, resends {s.resends}, "
             f"ignored answers {s.ignored_answers}, NaN controls {s.nan_controls}, "
-            f"peer changes {s.peer_changes}, malformed datagrams dropped {malformed}, "
+            f"peer changes {s.peer_changes}, failures injected {s.failures_injected}, "
+            f"malformed datagrams dropped {malformed}, "
             f"touchdowns {p.touchdowns}, hard landings {p.hard_landings}"
         )
 
@@ -170,6 +175,28 @@ class HilBridge:
             self._on_actuators(msg)
         elif kind == "HEARTBEAT":
             self._on_heartbeat(msg, link.last_sender)
+        elif kind == "COMMAND_LONG" and msg.command == mavlink.MAV_CMD_INJECT_FAILURE:
+            self._on_inject_failure(msg, link.last_sender)
+
+    def _on_inject_failure(
+        self, msg: mavlink.MAVLink_command_long_message, sender: tuple[str, int] | None
+    ) -> None:
+        """A motor failure forwarded by the autopilot (param1 unit, param2 type, param3 instance,
+        param4 thrust fraction of a degraded motor); anything else is logged and ignored."""
+        if sender != self._peer:
+            log.warning("INJECT_FAILURE from %s, not the autopilot at %s: ignored", sender, self._peer)
+            return
+        if msg.param1 != mavlink.FAILURE_UNIT_SYSTEM_MOTOR:
+            log.warning("INJECT_FAILURE of unit %g: the plant fails motors only; ignored", msg.param1)
+            return
+        try:
+            failures = failures_of_command(int(msg.param2), int(msg.param3), msg.param4, self.plant.time_s)
+        except ValueError as exc:
+            log.warning("INJECT_FAILURE ignored: %s", exc)
+            return
+        for failure in failures:
+            self.plant.fail_motor(failure)
+        self.stats.failures_injected += 1
 
     def _on_heartbeat(self, msg: mavlink.MAVLink_heartbeat_message, sender: tuple[str, int] | None) -> None:
         self.plant.encoder.system_id = msg.get_srcSystem()

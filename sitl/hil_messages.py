@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from flightkit.frames import GRAVITY_MPS2
 from flightkit.transport import mavlink
+from sitl.battery import BatteryReading
 from sitl.dynamics import PlantState, Vec3
 from sitl.sensors.gps import GpsFix
 
@@ -21,6 +22,9 @@ UPDATED_BARO = (
 """HIL_SENSOR ``fields_updated`` bits (MAVLink HIL_SENSOR_UPDATED_FLAGS)."""
 
 _COG_UNKNOWN = 65535
+_UINT16_UNUSED = 65535
+_INT16_UNKNOWN = 32767
+BATTERY_CELL_FIELDS = 10
 
 
 def _int16(value: float) -> int:
@@ -32,7 +36,7 @@ def _uint16(value: float) -> int:
 
 
 class HilEncoder:
-    """Packs HIL_SENSOR, HIL_GPS and HIL_STATE_QUATERNION with one sequence counter."""
+    """Packs HIL_SENSOR, HIL_GPS, HIL_STATE_QUATERNION and BATTERY_STATUS with one sequence counter."""
 
     def __init__(self, system_id: int = 1, component_id: int = 1) -> None:
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
@@ -106,3 +110,18 @@ class HilEncoder:
             )
         )
 
+    def battery(self, reading: BatteryReading) -> bytes:
+        """BATTERY_STATUS of the pack: cell voltages (mV, the pack's voltage shared evenly), current cA,
+        consumed mAh and hJ, remaining %; no temperature. The charge state is left UNDEFINED: the
+        autopilot judges it against its own thresholds (BAT_LOW_THR ...)."""
+        cell_mv = min(65534, round(reading.voltage_v * 1000.0 / reading.cells))
+        voltages = [cell_mv] * reading.cells + [_UINT16_UNUSED] * (BATTERY_CELL_FIELDS - reading.cells)
+        return self._pack(
+            mavlink.MAVLink_battery_status_message(
+                0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, _INT16_UNKNOWN, voltages,
+                _int16(reading.current_a * 100.0), round(reading.consumed_mah),
+                round(reading.energy_consumed_j / 100.0),
+                round(reading.remaining_frac * 100.0), 0, mavlink.MAV_BATTERY_CHARGE_STATE_UNDEFINED,
+                [0, 0, 0, 0], mavlink.MAV_BATTERY_MODE_UNKNOWN, 0,
+            )
+        )

@@ -1,10 +1,12 @@
 """The plant without sockets: physics, wind and sensors on simulated time, producing HIL frames.
 
 One frame per IMU period. :meth:`Plant.frame` gives the encoded packets of the frame at
-:attr:`Plant.time_us` (HIL_GPS when a fix is delivered, HIL_STATE_QUATERNION at the truth rate, then
-HIL_SENSOR; the bridge sends them as one datagram); :meth:`Plant.advance` applies the motor commands
-answering it for one IMU period of fixed physics steps. Every random stream comes from ``--seed``
-through ``SeedSequence.spawn``.
+:attr:`Plant.time_us` (HIL_GPS when a fix is delivered, HIL_STATE_QUATERNION at the truth rate,
+BATTERY_STATUS at its rate when a pack is modelled, then HIL_SENSOR; the bridge sends them as one
+datagram); :meth:`Plant.advance` applies the motor commands answering it for one IMU period of fixed
+physics steps, after the motor failures (:mod:`sitl.motor_failures`) and, with sag, the pack's
+voltage (:mod:`sitl.battery`) have limited them, and then draws the frame's charge from the pack.
+Every random stream comes from ``--seed`` through ``SeedSequence.spawn``.
 """
 
 from __future__ import annotations
@@ -19,9 +21,11 @@ import numpy as np
 from flightkit.airframe import Airframe
 from flightkit.frames import GRAVITY_MPS2, ned_to_geodetic
 from flightkit.simclock import USEC_PER_S, RateSchedule
+from sitl.battery import Battery, BatteryConfig, shaft_power_w
 from sitl.dynamics import MotorCommands, PlantState, QuadrotorModel
 from sitl.ground import HARD_LANDING_SPEED_MPS
 from sitl.hil_messages import UPDATED_ACCEL, UPDATED_BARO, UPDATED_GYRO, UPDATED_MAG, HilEncoder
+from sitl.motor_failures import MotorFailure, MotorHealth
 from sitl.rotation import Vec3, ned_to_body
 from sitl.sensors.baro import BaroConfig, Barometer, isa_density_ratio
 from sitl.sensors.gps import Gps, GpsConfig
@@ -55,6 +59,10 @@ class PlantConfig:
     baro: BaroConfig = field(default_factory=BaroConfig)
     mag: MagConfig = field(default_factory=MagConfig)
     gps: GpsConfig = field(default_factory=GpsConfig)
+    battery: BatteryConfig | None = None
+    """The flight pack; None: no battery modelled (no BATTERY_STATUS, no sag)."""
+    motor_failures: tuple[MotorFailure, ...] = ()
+    """Failures scheduled from the start (``--motor-failure``)."""
 
     def noiseless(self) -> PlantConfig:
         """The same plant with every sensor noise and bias and the wind gusts off (mean wind kept)."""
@@ -110,6 +118,12 @@ class Plant:
         self.touchdowns = 0
         self.hard_landings = 0
         self._frame_mean: tuple[Vec3, Vec3] | None = None  # what the IMU integrated over the last frame
+        self.battery = Battery(config.battery.pack) if config.battery is not None else None
+        self._battery_due = RateSchedule(config.battery.rate_hz if config.battery is not None else 0.0)
+        self._sag = config.battery is not None and config.battery.sag
+        self.motor_health = MotorHealth()
+        for failure in config.motor_failures:
+            self.motor_health.schedule(failure)
 
     @property
     def time_s(self) -> float:
@@ -149,11 +163,21 @@ class Plant:
         if self._baro_due.due(t):
             self._baro = self.baro.sample(home.alt_m - s.pos_ned_m[2])
             updated |= UPDATED_BARO
+        if self.battery is not None and self._battery_due.due(t):
+            packets.append(self.encoder.battery(self.battery.reading()))
         packets.append(self.encoder.sensor(t, imu, self._mag_frd_gauss, self._baro, updated))
         return packets
 
+    def fail_motor(self, failure: MotorFailure) -> None:
+        """Schedule a motor failure (one injected now has ``at_s`` = :attr:`time_s`)."""
+        self.motor_health.schedule(failure)
+
     def advance(self, commands: MotorCommands) -> None:
         """Hold the normalised motor commands (each in [0, 1]) for one frame period."""
+        for failure in self.motor_health.update(self.time_s):
+            log.warning("motor %d at %.0f %% of its thrust from t=%.3f s", failure.motor,
+                        100.0 * failure.thrust_frac, self.time_s)
+        commands = self._limited(commands)
         step, wind, dt_s = self.model.step, self.wind, self._dt_s
         start = state = self.state
         for _ in range(self._steps_per_frame):
@@ -163,7 +187,25 @@ class Plant:
             state = new
         self.state = state
         self.time_us += self.frame_period_us
-        self._frame_mean = frame_mean_motion(start, state, self.frame_period_us / USEC_PER_S)
+        period_s = self.frame_period_us / USEC_PER_S
+        self._frame_mean = frame_mean_motion(start, state, period_s)
+        if self.battery is not None:
+            power_w = shaft_power_w(state.rotor_speeds_radps, self.config.airframe.drag_torque_coeff_nm_s2)
+            self.battery.advance(power_w, period_s)
+
+    def _limited(self, commands: MotorCommands) -> MotorCommands:
+        """The commands the motors can follow: failed motors scaled down, with sag each capped at the
+        speed the pack can drive; unchanged (the same object) when neither applies."""
+        factors = self.motor_health.speed_factors
+        if self._sag:
+            assert self.battery is not None
+            cap = self.battery.speed_limit_frac()
+            commands = (min(commands[0], cap), min(commands[1], cap), min(commands[2], cap),
+                        min(commands[3], cap))
+        if factors is not None:
+            c1, c2, c3, c4 = (min(1.0, max(0.0, c)) for c in commands)
+            commands = (c1 * factors[0], c2 * factors[1], c3 * factors[2], c4 * factors[3])
+        return commands
 
     def _touched_down(self, speed_mps: float) -> None:
         self.touchdowns += 1

@@ -6,7 +6,8 @@ import socket
 
 import pytest
 
-from sitl.__main__ import main, parse_args
+from sitl.__main__ import build_config, main, parse_args
+from sitl.motor_failures import MotorFailure
 from sitl.plant import Home
 
 
@@ -24,6 +25,9 @@ from sitl.plant import Home
         (["--listen", "127.0.0.1"], "address"),
         (["--listen", "localhost:70000"], "address"),
         (["--imu-rate-hz", "300"], "IMU rate"),
+        (["--battery-capacity-mah", "0"], "--battery-capacity-mah"),
+        (["--motor-failure", "5:0"], "motors are 1-4"),
+        (["--motor-failure", "1:0.5@x"], "N:FRACTION[@T_S]"),
     ],
 )
 def test_bad_values_give_one_line_and_a_non_zero_exit(
@@ -54,3 +58,15 @@ def test_defaults_follow_the_contract() -> None:
     assert args.wind == (0.0, 0.0, 0.0)
     assert (args.physics_rate_hz, args.imu_rate_hz, args.gps_latency_ms) == (1000, 250, 0)
     assert not args.no_noise
+    assert (args.battery_capacity_mah, args.battery_sag, args.motor_failure) == (None, False, [])
+
+
+def test_battery_and_motor_failure_flags_reach_the_plant_config() -> None:
+    config = build_config(parse_args(["--battery-capacity-mah", "60", "--battery-sag",
+                                      "--motor-failure", "2:0@12", "--motor-failure", "1:0.5"]))
+    assert config.battery is not None and config.battery.sag
+    assert config.battery.pack.capacity_mah == 60.0 and config.battery.pack.cells == 3
+    assert config.motor_failures == (MotorFailure(2, 0.0, 12.0), MotorFailure(1, 0.5, 0.0))
+    default = build_config(parse_args([]))
+    assert default.battery is not None and not default.battery.sag
+    assert default.battery.pack.capacity_mah == 2200.0 and default.motor_failures == ()
