@@ -38,7 +38,7 @@ from autopilot.services.params import ParamServer, ParamStore
 from autopilot.services.statustext import StatusText
 from autopilot.services.streams import StreamScheduler
 from autopilot.telemetry import Telemetry
-from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
+from autopilot.topics import BaroSample, BatterySample, GpsSample, ImuSample, MagSample
 from flightkit.airframe import load_airframe
 from flightkit.cli import READY_MARKER
 from flightkit.transport import mavlink
@@ -145,6 +145,10 @@ class Autopilot:
     ) -> tuple[Motors, bool]:
         """The flight core's frame."""
         return self.core.on_imu_frame(imu, baro, mag)
+
+    def on_battery(self, battery: BatterySample) -> None:
+        """The plant's pack for the flight core."""
+        self.core.on_battery(battery)
 
     def on_frame_answered(self, time_us: int) -> None:
         """The telemetry streams due now."""

@@ -29,12 +29,19 @@ from autopilot.estimation.config import EkfConfig
 from autopilot.estimation.ekf import NavigationEkf
 from autopilot.navigation.arming import VehicleHealth
 from autopilot.navigation.commander import Commander
-from autopilot.navigation.config import ControllerType, LandDetectorConfig, NavigationConfig
+from autopilot.navigation.config import (
+    SAFETY_CONFIG_CLASSES,
+    ControllerType,
+    LandDetectorConfig,
+    NavigationConfig,
+    SafetyConfig,
+)
 from autopilot.navigation.events import Event
 from autopilot.paramspec import config_from_values, specs_of
 from autopilot.topics import (
     AttitudeThrustSetpoint,
     BaroSample,
+    BatterySample,
     EstimatedState,
     GpsSample,
     ImuSample,
@@ -56,6 +63,7 @@ CONTROL_CONFIGS = (
 """Config classes the control loops are built from (rebuilt when one of their parameters changes)."""
 _CONTROL_PARAMS = {spec.name for cls in CONTROL_CONFIGS for spec in specs_of(cls)}
 _NAVIGATION_PARAMS = {spec.name for cls in (NavigationConfig, LandDetectorConfig) for spec in specs_of(cls)}
+_SAFETY_PARAMS = {spec.name for cls in SAFETY_CONFIG_CLASSES for spec in specs_of(cls)}
 
 Motors = tuple[float, float, float, float]
 _MOTORS_OFF: Motors = (0.0, 0.0, 0.0, 0.0)
@@ -74,6 +82,7 @@ class FlightCore:
         """Whether a ground station still counts as connected (the app's link health; read at 50 Hz)."""
         self.offboard_signal_ok: Callable[[], bool] = lambda: False
         """Whether offboard setpoints still arrive (the app's offboard service; read at 50 Hz)."""
+        self.commander.set_safety_config(SafetyConfig.from_values(values))
         self.on_events: Callable[[list[Event]], None] = lambda events: None
         self.state = EstimatedState(time_us=0)
         self.reference: ReferenceHorizon | None = None
@@ -81,6 +90,7 @@ class FlightCore:
         self.rate_sp: RateThrustSetpoint | None = None
         self.motors: Motors = _MOTORS_OFF
         self.last_gps: GpsSample | None = None
+        self.battery: BatterySample | None = None
         self._pending_gps: GpsSample | None = None
         self._last_baro_us = self._last_mag_us = -SENSOR_TIMEOUT_US
         self._position_schedule = RateSchedule(POSITION_RATE_HZ)
@@ -116,6 +126,8 @@ class FlightCore:
             if self.controller is not previous:  # CTRL_TYPE: bumpless take-over from the last command
                 self.controller.reset(self.state, self.attitude_sp if self._flying else None)
                 log.info("position controller: %s", self.controller_name)
+        elif changed in _SAFETY_PARAMS:
+            self.commander.set_safety_config(SafetyConfig.from_values(values))
 
     @property
     def controller(self) -> PositionController:
@@ -135,11 +147,16 @@ class FlightCore:
         gps = self.last_gps
         gps_ok = gps is not None and gps.fix_type >= 3 and t - gps.time_us < SENSOR_TIMEOUT_US
         sensors_ok = t - self._last_baro_us < SENSOR_TIMEOUT_US and t - self._last_mag_us < SENSOR_TIMEOUT_US
+        battery = self.battery.remaining_frac if self.battery is not None else None
         return VehicleHealth(  # valid = EKF healthy
-            self.state.valid, gps_ok, sensors_ok, self.gcs_link_ok(), self.offboard_signal_ok()
+            self.state.valid, gps_ok, sensors_ok, self.gcs_link_ok(), self.offboard_signal_ok(), battery
         )
 
     # -- the frame ----------------------------------------------------------------------------------
+
+    def on_battery(self, battery: BatterySample) -> None:
+        """Keep the pack's newest numbers (the commander reads the charge at its next update)."""
+        self.battery = battery
 
     def on_gps(self, gps: GpsSample) -> None:
         """Keep a GPS fix for the next IMU frame."""

@@ -7,6 +7,7 @@ with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``; o
 handler do the frame's remaining work (telemetry), while the plant already computes the next frame.
 A re-sent frame (same ``time_usec``) is answered with the same controls and not run again.
 HIL_STATE_QUATERNION (truth) is passed on for relaying only; it never reaches the estimator.
+BATTERY_STATUS (the plant's pack monitor) becomes a :class:`~autopilot.topics.BatterySample`.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
-from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
+from autopilot.topics import BaroSample, BatterySample, GpsSample, ImuSample, MagSample
 from flightkit.addresses import LinkAddress
 from flightkit.frames import geodetic_to_ned
 from flightkit.transport import MavlinkUdp, mavlink
@@ -32,6 +33,7 @@ _MAG_BITS = 0x1C0
 _PRESSURE_ALT_BIT = 0x800
 _LOCKSTEP_FLAG = 1
 _UNUSED_CONTROLS = (0.0,) * 12  # HIL_ACTUATOR_CONTROLS channels 5-16
+_CELL_UNUSED = 65535  # BATTERY_STATUS voltages[] of a cell not present
 PLANT_SILENT_S = 5  # wall seconds without a frame before the autopilot says it is waiting for the plant
 ORIGIN_FIXES = 50
 """3D fixes averaged into the origin (5 s at 10 Hz): one fix would put the whole local frame off by
@@ -60,6 +62,9 @@ class FrameHandler(Protocol):
 
     def on_frame_answered(self, time_us: int) -> None:
         """The frame at ``time_us`` is answered: do what the plant need not wait for."""
+
+    def on_battery(self, battery: BatterySample) -> None:
+        """The plant's pack reported its numbers."""
 
 
 class HilLink:
@@ -133,6 +138,8 @@ class HilLink:
             self._on_gps(msg)
         elif kind == "HIL_STATE_QUATERNION":
             self.on_truth(msg)
+        elif kind == "BATTERY_STATUS":
+            self.handler.on_battery(battery_sample(msg, max(self._last_frame_us, 0)))
 
     def _on_gps(self, msg: mavlink.MAVLink_hil_gps_message) -> None:
         lat_deg, lon_deg, alt_m = msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3
@@ -184,3 +191,17 @@ class HilLink:
         )
         link.send(self._last_answer)
         self.handler.on_frame_answered(t_us)
+
+
+def battery_sample(msg: mavlink.MAVLink_battery_status_message, time_us: int) -> BatterySample:
+    """A BATTERY_STATUS as a sample: the pack voltage is the sum of the cells reported (MAVLink puts a
+    pack of unknown cells in ``voltages[0]``); -1 current or remaining means not reported."""
+    cells = [v for v in msg.voltages if v != _CELL_UNUSED]
+    return BatterySample(
+        time_us=time_us,
+        voltage_v=sum(cells) * 1e-3,
+        current_a=msg.current_battery * 1e-2 if msg.current_battery != -1 else float("nan"),
+        consumed_mah=float(msg.current_consumed) if msg.current_consumed != -1 else float("nan"),
+        remaining_frac=msg.battery_remaining * 1e-2 if msg.battery_remaining != -1 else None,
+        cells=len(cells),
+    )

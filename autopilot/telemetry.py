@@ -4,6 +4,10 @@ stream scheduler (rates in simulated time, shared/CONTRACT.md "Telemetry").
 ``time_boot_ms`` is simulated time since the plant started (the same zero as HIL ``time_usec``), so
 every stream and the relayed truth share one clock.
 
+SYS_STATUS and BATTERY_STATUS carry the plant's pack (from BATTERY_STATUS on the HIL link) with the
+charge state the autopilot's thresholds give it (BAT_LOW_THR ...); without a pack reporting,
+SYS_STATUS says "unknown" (voltage UINT16_MAX, current and remaining -1) and BATTERY_STATUS is not sent.
+
 NAMED_VALUE_INT carries the MPC's health counters the way PX4 exposes custom debug values:
 ``MPC_FAIL`` (QPs not solved to tolerance) and ``MPC_FALLBK`` (50 Hz steps the PID flew instead), both
 totals since the autopilot started, also across the rebuilds of the controller a parameter change causes.
@@ -14,8 +18,10 @@ from __future__ import annotations
 import math
 
 from autopilot.flight import FlightCore
+from autopilot.navigation.battery import BatteryWarning
 from autopilot.services.links import LinkSet
 from autopilot.services.streams import MessageBuilder, StreamScheduler
+from autopilot.topics import BatterySample
 from flightkit.frames import euler_from_quat, ned_to_geodetic
 from flightkit.transport import mavlink
 
@@ -31,6 +37,9 @@ _CONTROL = (
     | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     | M.MAV_SYS_STATUS_AHRS
 )
+_BATTERY = M.MAV_SYS_STATUS_SENSOR_BATTERY
+_UINT16_UNKNOWN = 65535
+_CELL_FIELDS = 10
 _POSITION_TARGET_MASK = M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 _ATTITUDE_TARGET_MASK = 0  # body rates, thrust and attitude all given
 _PWM_MIN_US, _PWM_MAX_US = 1000, 2000
@@ -50,6 +59,7 @@ class Telemetry:
         """Add every stream at its contract rate (Hz, simulated time)."""
         table: list[tuple[int, MessageBuilder, float]] = [
             (M.MAVLINK_MSG_ID_SYS_STATUS, self.sys_status, 1.0),
+            (M.MAVLINK_MSG_ID_BATTERY_STATUS, self.battery_status, 1.0),
             (M.MAVLINK_MSG_ID_ATTITUDE, self.attitude, 20.0),
             (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self.local_position_ned, 10.0),
             (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, self.global_position_int, 10.0),
@@ -88,10 +98,34 @@ class Telemetry:
         present = _SENSORS | _CONTROL | M.MAV_SYS_STATUS_PREARM_CHECK
         if core.commander.prearm_ok:
             healthy |= M.MAV_SYS_STATUS_PREARM_CHECK
+        voltage_mv, current_ca, remaining_pct = _UINT16_UNKNOWN, -1, -1
+        battery = core.battery
+        if battery is not None:
+            present |= _BATTERY
+            if core.commander.battery_warning < BatteryWarning.CRITICAL:
+                healthy |= _BATTERY
+            voltage_mv, current_ca, remaining_pct = _battery_numbers(battery)
         stats = self.links.stats
         return M.MAVLink_sys_status_message(
-            present, present, healthy, 0, 12600, -1, -1,
+            present, present, healthy, 0, voltage_mv, current_ca, remaining_pct,
             min(int(stats.drop_rate * 10000), 10000), min(stats.malformed_dropped, 65535), 0, 0, 0, 0,
+        )
+
+    def battery_status(self) -> M.MAVLink_battery_status_message | None:
+        """The pack: voltage (as the plant reported its cells), current, consumed charge, charge left
+        and the charge state of the autopilot's thresholds; None while no pack reports."""
+        battery = self.core.battery
+        if battery is None:
+            return None
+        voltage_mv, current_ca, remaining_pct = _battery_numbers(battery)
+        cells = max(battery.cells, 1)
+        cell_mv = min(65534, round(voltage_mv / cells))
+        voltages = [cell_mv] * cells + [_UINT16_UNKNOWN] * (_CELL_FIELDS - cells)
+        consumed = round(battery.consumed_mah) if math.isfinite(battery.consumed_mah) else -1
+        return M.MAVLink_battery_status_message(
+            0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 32767, voltages, current_ca, consumed, -1,
+            remaining_pct, 0, self.core.commander.battery_warning.charge_state, [0, 0, 0, 0],
+            M.MAV_BATTERY_MODE_UNKNOWN, 0,
         )
 
     def attitude(self) -> M.MAVLink_attitude_message:
@@ -214,3 +248,10 @@ class Telemetry:
         mpc = self.core.mpc
         totals = ((MPC_SOLVE_FAILURES_NAME, mpc.solve_failures), (MPC_FALLBACKS_NAME, mpc.fallbacks))
         return [M.MAVLink_named_value_int_message(self._time_boot_ms, name.encode(), n) for name, n in totals]
+
+
+def _battery_numbers(battery: BatterySample) -> tuple[int, int, int]:
+    """(voltage mV, current cA, remaining %) as SYS_STATUS and BATTERY_STATUS carry them (-1: unknown)."""
+    current_ca = round(battery.current_a * 100) if math.isfinite(battery.current_a) else -1
+    remaining_pct = round(battery.remaining_frac * 100) if battery.remaining_frac is not None else -1
+    return min(round(battery.voltage_v * 1000), 65534), current_ca, remaining_pct

@@ -54,6 +54,18 @@ class MagSample:
     field_frd_gauss: np.ndarray  # earth field in body FRD (gauss)
 
 
+@dataclass(frozen=True)
+class BatterySample:
+    """The plant's pack monitor, from BATTERY_STATUS on the HIL link (a smart battery's fuel gauge)."""
+
+    time_us: int  # the newest frame's time when it arrived (BATTERY_STATUS has no timestamp)
+    voltage_v: float  # pack voltage under load (V)
+    current_a: float  # current drawn (A); NaN if not reported
+    consumed_mah: float  # charge drawn (mAh); NaN if not reported
+    remaining_frac: float | None  # charge left, 0…1; None if not reported
+    cells: int  # cells with a reported voltage
+
+
 @dataclass
 class EstimatedState:
     """The estimator's output (PX4: vehicle_local_position + vehicle_attitude + angular_velocity)."""

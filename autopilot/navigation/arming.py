@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from autopilot.navigation.battery import BatteryWarning
+
 
 @dataclass(frozen=True)
 class VehicleHealth:
@@ -15,6 +17,7 @@ class VehicleHealth:
     ``gcs_link_ok`` is false once the ground station's heartbeat has timed out, and
     ``offboard_signal_ok`` while no offboard setpoint arrived for COM_OF_LOSS_T (both wall clock: the
     links are real time); the others come from the estimator and the sensor drivers.
+    ``battery_remaining_frac`` is the pack monitor's charge left (0 … 1; None: no battery reports).
     """
 
     ekf_healthy: bool
@@ -22,10 +25,16 @@ class VehicleHealth:
     sensors_present: bool
     gcs_link_ok: bool
     offboard_signal_ok: bool = False
+    battery_remaining_frac: float | None = None
 
 
-def prearm_failures(health: VehicleHealth, home_set: bool) -> list[str]:
-    """Why arming is not allowed now, one readable reason per failing check (empty: arming allowed)."""
+def prearm_failures(
+    health: VehicleHealth, home_set: bool, battery: BatteryWarning = BatteryWarning.NONE
+) -> list[str]:
+    """Why arming is not allowed now, one readable reason per failing check (empty: arming allowed).
+
+    A battery at its critical level or below refuses arming (PX4); a low one only warns in flight.
+    """
     reasons = []
     if not health.sensors_present:
         reasons.append("sensors missing")
@@ -35,6 +44,8 @@ def prearm_failures(health: VehicleHealth, home_set: bool) -> list[str]:
         reasons.append("EKF not healthy")
     if not home_set:
         reasons.append("home position not set")
+    if battery >= BatteryWarning.CRITICAL:
+        reasons.append(f"battery {battery.name.lower()}")
     return reasons
 
 

@@ -22,7 +22,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.navigation import maneuvers, modes, offboard
 from autopilot.navigation.arming import AutoDisarm, VehicleHealth, prearm_failures
-from autopilot.navigation.config import LandDetectorConfig, NavigationConfig
+from autopilot.navigation.battery import BatteryMonitor, BatteryWarning
+from autopilot.navigation.config import LandDetectorConfig, NavigationConfig, SafetyConfig
 from autopilot.navigation.events import (
     ACCEPTED,
     ArmedChanged,
@@ -74,6 +75,8 @@ class Commander:
         self._dt_s = 0.0  # since the previous update
         self._offboard = offboard.OffboardFollower()
         self._offboard_signal = False  # setpoints arrive (COM_OF_LOSS_T, from the health flags)
+        self._safety = SafetyConfig()
+        self._battery = BatteryMonitor()
 
     # ---- configuration and inputs -------------------------------------------------------------
 
@@ -89,6 +92,10 @@ class Commander:
         if land_config is not None:
             self._detector.config = land_config
         self._refresh_limits()
+
+    def set_safety_config(self, config: SafetyConfig) -> None:
+        """New parameter values of the safety checks (battery thresholds and action)."""
+        self._safety = config
 
     def set_home(self, lat_deg: float, lon_deg: float, alt_m: float) -> None:
         """Home (the NED origin): latitude, longitude (deg) and altitude (m AMSL)."""
@@ -126,7 +133,8 @@ class Commander:
         self._offboard_signal = health.offboard_signal_ok
         p, v = state.pos_ned_m, state.vel_ned_mps
         self._pos = (float(p[0]), float(p[1]), float(p[2]))
-        self._prearm_reasons = tuple(prearm_failures(health, self._home is not None))
+        self._battery.update(health.battery_remaining_frac, self._armed, self._safety.battery)
+        self._prearm_reasons = tuple(prearm_failures(health, self._home is not None, self._battery.warning))
         height_m = -self._pos[2] if health.ekf_healthy else math.nan
         was_landed = self._detector.landed
         self._detector.update(
@@ -203,6 +211,11 @@ class Commander:
     def mission_state(self) -> int:
         """MISSION_STATE value of the mission."""
         return int(self._mission.state)
+
+    @property
+    def battery_warning(self) -> BatteryWarning:
+        """How low the battery is (NONE also while no battery reports)."""
+        return self._battery.warning
 
     @property
     def prearm_ok(self) -> bool:
@@ -525,6 +538,9 @@ class Commander:
                 offboard_followed=self._offboard.followed is not None,
                 guided_climb=self._guided_climb,
                 datalink_loss_action=self._config.datalink_loss_action,
+                battery_warning=self._battery.warning,
+                battery_remaining_frac=self._battery.remaining_frac,
+                low_battery_action=self._safety.battery.action,
             ),
             self._failsafes,
         )

@@ -1,4 +1,5 @@
-"""The navigation's parameters: reference limits, mission and return settings, failsafes, land detector.
+"""The navigation's parameters: reference limits, mission and return settings, failsafes, land detector,
+and the configs of the safety checks (:class:`SafetyConfig`), each declared next to its check.
 
 Names follow PX4 where PX4 has the setting. ``CTRL_TYPE`` and ``NAV_ACC_RAD`` are fixed by the
 interface contract. The parameter server publishes ``specs_of`` each class in :data:`CONFIG_CLASSES`.
@@ -6,11 +7,13 @@ interface contract. The parameter server publishes ``specs_of`` each class in :d
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from enum import IntEnum
 
+from autopilot.navigation.battery import BatteryConfig
 from autopilot.navigation.reference import MotionLimits
-from autopilot.paramspec import param
+from autopilot.paramspec import config_from_values, param
 
 
 class ControllerType(IntEnum):
@@ -151,5 +154,22 @@ class LandDetectorConfig:
     )
 
 
-CONFIG_CLASSES: tuple[type, ...] = (NavigationConfig, LandDetectorConfig)
+SAFETY_CONFIG_CLASSES: tuple[type, ...] = (BatteryConfig,)
+"""The config classes of the safety checks, in :class:`SafetyConfig`'s field order."""
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """What the commander's safety checks read besides :class:`NavigationConfig`: the battery's
+    thresholds and action (:mod:`.battery`)."""
+
+    battery: BatteryConfig = field(default_factory=BatteryConfig)
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, float]) -> SafetyConfig:
+        """The configs of the parameter values ``values`` (by name; missing ones take their defaults)."""
+        return cls(*(config_from_values(c, values) for c in SAFETY_CONFIG_CLASSES))
+
+
+CONFIG_CLASSES: tuple[type, ...] = (NavigationConfig, LandDetectorConfig, *SAFETY_CONFIG_CLASSES)
 """Every config class of the navigation, for the parameter server."""

@@ -12,9 +12,12 @@ applies the steps (:meth:`~autopilot.navigation.commander.Commander.update`).
 - **GCS link lost** in the air: NAV_DLL_ACT (hold, return, land or just a warning); a return without
   home lands; during an estimator landing, or landing already, it only warns. Latched until the link
   is back.
+- **Battery** low, critical or emergency (:mod:`.battery`) in the air: each level once, as it is
+  reached; COM_LOW_BAT_ACT says what (:func:`_battery_step`): low always only warns; a return
+  without home, during an estimator landing or while landing lands or warns instead.
 
-Issue 16 plugs the geofence and the battery into :class:`FailsafeInputs` (``fence_breach``,
-``battery_remaining_frac``): both default to "nothing to report", and no rule reads them yet.
+``fence_breach`` is the geofence's slot (issue 16); it defaults to "nothing to report" and no rule
+reads it yet.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from enum import Enum
 
 from autopilot.navigation import modes
 from autopilot.navigation.arming import VehicleHealth
+from autopilot.navigation.battery import BatteryWarning, LowBatteryAction
 from autopilot.navigation.config import DataLinkLossAction
 from autopilot.navigation.events import Severity
 from autopilot.navigation.modes import FlightMode
@@ -72,8 +76,12 @@ class FailsafeInputs:
     """NAV_DLL_ACT (:class:`~autopilot.navigation.config.DataLinkLossAction`)."""
     fence_breach: str | None = None
     """Slot for the geofence (issue 16): what is breached, e.g. "maximum altitude"; None: no breach."""
+    battery_warning: BatteryWarning = BatteryWarning.NONE
+    """How low the battery is (:class:`~.battery.BatteryMonitor`)."""
     battery_remaining_frac: float | None = None
-    """Slot for the battery (issue 16): charge left, 0…1; None: no battery monitored."""
+    """Charge left, 0…1, for the operator's text; None: no battery monitored."""
+    low_battery_action: int = LowBatteryAction.WARN
+    """COM_LOW_BAT_ACT (:class:`~autopilot.navigation.battery.LowBatteryAction`)."""
 
 
 @dataclass(frozen=True)
@@ -84,6 +92,8 @@ class FailsafeLatches:
     """Estimator or sensors lost in the air: landing."""
     gcs_link: bool = False
     """GCS link lost in the air: NAV_DLL_ACT taken."""
+    battery: BatteryWarning = BatteryWarning.NONE
+    """The highest battery level acted on (it never falls: a pack does not recharge in flight)."""
 
 
 @dataclass(frozen=True)
@@ -111,7 +121,7 @@ def evaluate(inputs: FailsafeInputs, latches: FailsafeLatches) -> FailsafeVerdic
     docstring). Each step is decided on the mode the steps before it leave."""
     health, in_air = inputs.health, inputs.in_air
     mode, followed = inputs.mode, inputs.offboard_followed
-    estimator, gcs_link = latches.estimator, latches.gcs_link
+    estimator, gcs_link, battery = latches.estimator, latches.gcs_link, latches.battery
     steps: list[FailsafeStep] = []
     estimator_bad = not (health.ekf_healthy and health.sensors_present)
     if estimator_bad and in_air and not estimator:
@@ -130,12 +140,58 @@ def evaluate(inputs: FailsafeInputs, latches: FailsafeLatches) -> FailsafeVerdic
     if not health.gcs_link_ok and in_air and not gcs_link:
         gcs_link = True
         steps.append(_datalink_lost(inputs.datalink_loss_action, estimator, mode, inputs.home_set))
+        mode = _mode_after(steps[-1].action, mode)
     elif health.gcs_link_ok and gcs_link:
         gcs_link = False
         steps.append(FailsafeStep(FailsafeAction.NONE, "GCS link regained"))
+    if inputs.battery_warning > battery and in_air:
+        battery = inputs.battery_warning
+        steps.append(_battery_step(inputs, estimator, mode))
+        mode = _mode_after(steps[-1].action, mode)
     return FailsafeVerdict(
-        dataclasses.replace(latches, estimator=estimator, gcs_link=gcs_link), tuple(steps), stop_offboard
+        dataclasses.replace(latches, estimator=estimator, gcs_link=gcs_link, battery=battery),
+        tuple(steps), stop_offboard,
     )
+
+
+def _mode_after(action: FailsafeAction, mode: FlightMode) -> FlightMode:
+    """The mode the commander leaves after applying ``action`` in ``mode``."""
+    if action == FailsafeAction.HOLD:
+        return modes.LOITER
+    if action == FailsafeAction.RETURN:
+        return modes.RTL
+    if action == FailsafeAction.LAND:
+        return modes.LAND
+    return mode
+
+
+_BATTERY_ACTIONS = {  # (COM_LOW_BAT_ACT, level) -> action; missing: warn
+    (LowBatteryAction.RETURN, BatteryWarning.CRITICAL): FailsafeAction.RETURN,
+    (LowBatteryAction.RETURN, BatteryWarning.EMERGENCY): FailsafeAction.RETURN,
+    (LowBatteryAction.LAND, BatteryWarning.CRITICAL): FailsafeAction.LAND,
+    (LowBatteryAction.LAND, BatteryWarning.EMERGENCY): FailsafeAction.LAND,
+    (LowBatteryAction.RETURN_THEN_LAND, BatteryWarning.CRITICAL): FailsafeAction.RETURN,
+    (LowBatteryAction.RETURN_THEN_LAND, BatteryWarning.EMERGENCY): FailsafeAction.LAND,
+}
+
+
+def _battery_step(inputs: FailsafeInputs, estimator: bool, mode: FlightMode) -> FailsafeStep:
+    """The step of a battery level newly reached in the air: COM_LOW_BAT_ACT's action, a landing for a
+    return without home, and a warning while landing already (a return would undo the landing)."""
+    level = inputs.battery_warning
+    action = _BATTERY_ACTIONS.get((LowBatteryAction(inputs.low_battery_action), level), FailsafeAction.WARN)
+    if action == FailsafeAction.RETURN and not inputs.home_set:
+        action = FailsafeAction.LAND
+    if action != FailsafeAction.WARN and (estimator or mode == modes.LAND):
+        action = FailsafeAction.WARN
+    frac = inputs.battery_remaining_frac
+    left = f" ({100.0 * frac:.0f} % left)" if frac is not None else ""
+    what = f"battery {level.name.lower()}{left}"
+    if action == FailsafeAction.RETURN:
+        return FailsafeStep(action, f"Failsafe: {what}, returning")
+    if action == FailsafeAction.LAND:
+        return FailsafeStep(action, f"Failsafe: {what}, landing")
+    return FailsafeStep(FailsafeAction.WARN, f"{what[0].upper()}{what[1:]}")
 
 
 def _datalink_lost(action: int, estimator: bool, mode: FlightMode, home_set: bool) -> FailsafeStep:
