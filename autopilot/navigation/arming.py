@@ -29,11 +29,15 @@ class VehicleHealth:
 
 
 def prearm_failures(
-    health: VehicleHealth, home_set: bool, battery: BatteryWarning = BatteryWarning.NONE
+    health: VehicleHealth,
+    home_set: bool,
+    battery: BatteryWarning = BatteryWarning.NONE,
+    fence_violation: str | None = None,
 ) -> list[str]:
     """Why arming is not allowed now, one readable reason per failing check (empty: arming allowed).
 
     A battery at its critical level or below refuses arming (PX4); a low one only warns in flight.
+    ``fence_violation`` is what of the geofence the vehicle breaches where it stands (None: inside).
     """
     reasons = []
     if not health.sensors_present:
@@ -46,6 +50,8 @@ def prearm_failures(
         reasons.append("home position not set")
     if battery >= BatteryWarning.CRITICAL:
         reasons.append(f"battery {battery.name.lower()}")
+    if fence_violation is not None:
+        reasons.append(f"outside the geofence ({fence_violation})")
     return reasons
 
 

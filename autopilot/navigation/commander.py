@@ -2,8 +2,10 @@
 parts decide.
 
 Its parts: :mod:`.arming` (pre-arm checks, automatic disarm), :mod:`.failsafe` (what to do when
-something is lost), :mod:`.launch_grid` (MIS_LAUNCH_GRID), :mod:`.offboard` (setpoint streams),
-:mod:`.mission_executor`, :mod:`.land_detector` and :mod:`.maneuvers` (the reference's segments).
+something is lost), :mod:`.battery` (the battery's warning level), :mod:`.geofence` (breaches, and
+the paths of missions, repositions and offboard targets against the fence), :mod:`.launch_grid`
+(MIS_LAUNCH_GRID), :mod:`.offboard` (setpoint streams), :mod:`.mission_executor`,
+:mod:`.land_detector` and :mod:`.maneuvers` (the reference's segments).
 
 The wiring calls :meth:`Commander.update` at 50 Hz with the estimate, the health flags and the
 thrust fraction the position controller last commanded, and :meth:`Commander.reference` for the
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -35,9 +38,10 @@ from autopilot.navigation.events import (
     StatusText,
 )
 from autopilot.navigation.failsafe import FailsafeAction, FailsafeInputs, FailsafeLatches, evaluate
+from autopilot.navigation.geofence import Braking, Breach, FenceStatus, FenceZones, Geofence, zones_from_items
 from autopilot.navigation.land_detector import LandDetector, LandPhase
 from autopilot.navigation.launch_grid import PendingLaunch
-from autopilot.navigation.mission_executor import Home, MissionExecutor, MissionState
+from autopilot.navigation.mission_executor import Home, MissionExecutor, MissionState, item_position_ned
 from autopilot.navigation.modes import FlightMode
 from autopilot.navigation.offboard import OffboardSetpoint
 from autopilot.navigation.reference import MotionLimits, ReferenceQueue, SegmentKind, Vec3
@@ -47,6 +51,8 @@ from flightkit.frames import euler_from_quat, geodetic_to_ned
 
 _SPEED_SPEC = next(s for s in specs_of(NavigationConfig) if s.name == "MPC_XY_CRUISE")
 _TAKEOFF_SPEC = next(s for s in specs_of(NavigationConfig) if s.name == "MIS_TAKEOFF_ALT")
+HOME_NED: Vec3 = (0.0, 0.0, 0.0)
+"""Home in the local frame: the frame's origin is home (the mean of the first GPS fixes)."""
 
 
 class Commander:
@@ -77,6 +83,13 @@ class Commander:
         self._offboard_signal = False  # setpoints arrive (COM_OF_LOSS_T, from the health flags)
         self._safety = SafetyConfig()
         self._battery = BatteryMonitor()
+        self._fence = Geofence()
+        self._fence_items: tuple[MissionItem, ...] = ()
+        self._fence_breach: Breach | None = None
+        self._fence_status = FenceStatus()
+        self.offboard_fence_drops = 0
+        """Offboard setpoints dropped because their position is outside the geofence (since start)."""
+        self._fence_drop_told = False  # once per stream
 
     # ---- configuration and inputs -------------------------------------------------------------
 
@@ -94,8 +107,37 @@ class Commander:
         self._refresh_limits()
 
     def set_safety_config(self, config: SafetyConfig) -> None:
-        """New parameter values of the safety checks (battery thresholds and action)."""
+        """New parameter values of the safety checks (battery, geofence)."""
         self._safety = config
+        self._fence.config = config.geofence
+
+    def set_fence(self, items: Sequence[MissionItem]) -> None:
+        """The fence (the items of mission_type FENCE, as the mission server stores them); enforced from
+        the next update, placed around home once it is set. A list that is no fence is ignored, with
+        a warning."""
+        self._fence_items = tuple(items)
+        self._place_fence()
+
+    def enable_fence(self, enabled: bool) -> CommandOutcome:
+        """MAV_CMD_DO_FENCE_ENABLE: enforce the geofence, or stop enforcing it."""
+        if enabled != self._fence.enabled:
+            self._fence.enabled = enabled
+            self._say(Severity.INFO, "Geofence enabled" if enabled else "Geofence disabled")
+        return ACCEPTED
+
+    def _place_fence(self) -> None:
+        zones = FenceZones()
+        if self._home is not None and self._fence_items:
+            try:
+                zones = zones_from_items(self._fence_items, self._north_east_m)
+            except ValueError as exc:
+                self._say(Severity.WARNING, f"Geofence ignored: {exc}")
+        self._fence.zones = zones
+
+    def _north_east_m(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+        assert self._home is not None
+        n, e, _ = geodetic_to_ned(lat_deg, lon_deg, self._home[2], *self._home)
+        return float(n), float(e)
 
     def set_home(self, lat_deg: float, lon_deg: float, alt_m: float) -> None:
         """Home (the NED origin): latitude, longitude (deg) and altitude (m AMSL)."""
@@ -103,6 +145,7 @@ class Commander:
             raise ValueError("home must be finite")
         self._home = (float(lat_deg), float(lon_deg), float(alt_m))
         self._say(Severity.INFO, "Home position set")
+        self._place_fence()
 
     @property
     def home(self) -> Home | None:
@@ -111,7 +154,20 @@ class Commander:
 
     def offboard_setpoint(self, sp: OffboardSetpoint) -> None:
         """The newest setpoint of an offboard stream (SET_POSITION_TARGET_*): followed in OFFBOARD from
-        the next update on (:mod:`.offboard`), and kept for when OFFBOARD is entered."""
+        the next update on (:mod:`.offboard`), and kept for when OFFBOARD is entered. One whose position
+        (free axes: where the vehicle is) is outside the geofence is dropped and counted, and the
+        operator is told once per stream."""
+        if self._fence.active and any(p is not None for p in sp.pos_ned_m):
+            target = tuple(c if p is None else p for p, c in zip(sp.pos_ned_m, self._pos, strict=True))
+            outside = self._fence.violation(target, HOME_NED)  # type: ignore[arg-type]
+            if outside is not None:
+                self.offboard_fence_drops += 1
+                if not self._fence_drop_told:
+                    self._fence_drop_told = True
+                    self._say(
+                        Severity.WARNING, f"Offboard: setpoints outside the geofence dropped ({outside[0]})"
+                    )
+                return
         self._offboard.receive(sp)
 
     def set_mission(self, items: list[MissionItem]) -> None:
@@ -134,7 +190,13 @@ class Commander:
         p, v = state.pos_ned_m, state.vel_ned_mps
         self._pos = (float(p[0]), float(p[1]), float(p[2]))
         self._battery.update(health.battery_remaining_frac, self._armed, self._safety.battery)
-        self._prearm_reasons = tuple(prearm_failures(health, self._home is not None, self._battery.warning))
+        outside = self._fence.violation(self._pos, HOME_NED)
+        self._prearm_reasons = tuple(prearm_failures(
+            health, self._home is not None, self._battery.warning, outside[0] if outside else None
+        ))
+        if not health.offboard_signal_ok:
+            self._fence_drop_told = False
+        self._check_fence(time_us, state)
         height_m = -self._pos[2] if health.ekf_healthy else math.nan
         was_landed = self._detector.landed
         self._detector.update(
@@ -213,6 +275,11 @@ class Commander:
         return int(self._mission.state)
 
     @property
+    def fence_status(self) -> FenceStatus | None:
+        """FENCE_STATUS's content; None while no geofence is active."""
+        return self._fence_status if self._fence.active else None
+
+    @property
     def battery_warning(self) -> BatteryWarning:
         """How low the battery is (NONE also while no battery reports)."""
         return self._battery.warning
@@ -237,6 +304,8 @@ class Commander:
             return self._prearm_denied()
         if self._mode == modes.MISSION and not self._mission.items:
             return self._refuse("DENIED", "Arming denied: no mission")
+        if self._mode == modes.MISSION and (refused := self._mission_fence_refusal(self._resume_index())):
+            return refused
         self._armed = True
         self._events.append(ArmedChanged(True))
         self._say(Severity.INFO, "Armed")
@@ -304,6 +373,8 @@ class Commander:
         elif mode == modes.MISSION:
             if self._on_ground and (refused := self._launch_refusal("Mission")):
                 return refused
+            if refused := self._mission_fence_refusal(self._resume_index()):
+                return refused
             self._launch_mission(self._resume_index())
         elif mode == modes.LAND:
             self._enter_land()
@@ -323,6 +394,8 @@ class Commander:
             return self._refuse("DENIED", f"Mission refused: no item {first}")
         if self._failsafes.estimator:
             return self._refuse("TEMPORARILY_REJECTED", "Mission refused: EKF failsafe")
+        if refused := self._mission_fence_refusal(first):
+            return refused
         if not self._armed:
             if self._prearm_reasons:
                 return self._prearm_denied()
@@ -360,6 +433,8 @@ class Commander:
             math.isfinite(lon_deg) and abs(lon_deg) > 180.0
         ):
             return self._refuse("DENIED", "Reposition refused: bad position")
+        if refused := self._reposition_fence_refusal(lat_deg, lon_deg, alt_m):
+            return refused
         stop = self._queue.brake(self._t_s, self._limits)
         x, y, z = stop.end_ned
         if math.isfinite(lat_deg) and math.isfinite(lon_deg):
@@ -370,6 +445,25 @@ class Commander:
         if self._mode != modes.OFFBOARD:
             self._set_mode(modes.LOITER)
         return ACCEPTED
+
+    def _reposition_fence_refusal(
+        self, lat_deg: float, lon_deg: float, alt_m: float
+    ) -> CommandOutcome | None:
+        """Why a reposition to (lat, lon deg, alt m AMSL; NaN: where the vehicle is) would leave the
+        geofence: its target outside, or its straight way there leaving it (from inside; a vehicle
+        outside may always head back in)."""
+        if not self._fence.active or self._home is None:
+            return None
+        x, y, z = self._pos
+        if math.isfinite(lat_deg) and math.isfinite(lon_deg):
+            x, y = self._north_east_m(lat_deg, lon_deg)
+        if math.isfinite(alt_m):
+            z = -(alt_m - self._home[2])
+        start_inside = self._fence.violation(self._pos, HOME_NED) is None
+        hit = self._fence.path_violation([self._pos, (x, y, z)] if start_inside else [(x, y, z)], HOME_NED)
+        if hit is None:
+            return None
+        return self._refuse("DENIED", f"Reposition refused: the way there leaves the geofence ({hit[1]})")
 
     def change_speed(self, speed_mps: float) -> CommandOutcome:
         """Horizontal cruise speed (m/s) of legs planned from now on; -1 no change, -2 MPC_XY_CRUISE again."""
@@ -527,6 +621,61 @@ class Commander:
         self._say(Severity.INFO, f"Disarmed ({why})")
         self._queue.reset_hold(self._pos, self._t_s)
 
+    def _check_fence(self, time_us: int, state: EstimatedState) -> None:
+        """The geofence on the estimate while armed (GF_PREDICT: also where the vehicle would stop);
+        a new breach is counted for FENCE_STATUS."""
+        breach = None
+        if self._armed and self._fence.active:
+            v = state.vel_ned_mps
+            lim = self._limits
+            braking = Braking(lim.acc_xy_mps2, lim.jerk_xy_mps3, lim.acc_down_mps2, lim.jerk_z_mps3)
+            breach = self._fence.check(self._pos, (float(v[0]), float(v[1]), float(v[2])), HOME_NED, braking)
+        status = self._fence_status
+        if breach is not None and self._fence_breach is None:
+            status = FenceStatus(True, status.breach_count + 1, breach.breach_type, time_us)
+        elif breach is None and status.breached:
+            status = dataclasses.replace(status, breached=False)
+        self._fence_breach, self._fence_status = breach, status
+
+    def _mission_fence_refusal(self, first: int) -> CommandOutcome | None:
+        """Why flying the mission from item index ``first`` would leave the geofence, or None."""
+        if not self._fence.active or self._home is None:
+            return None
+        points: list[Vec3] = [self._pos]
+        seqs: list[int] = [-1]
+        for item in self._mission.items[first:]:
+            for point in self._item_path(item, points[-1]):
+                points.append(point)
+                seqs.append(item.seq)
+        hit = self._fence.path_violation(points, HOME_NED)
+        if hit is None:
+            return None
+        leg, what = hit
+        if leg == 0:
+            return self._refuse("DENIED", f"Mission refused: vehicle outside the geofence ({what})")
+        return self._refuse(
+            "DENIED", f"Mission refused: the way to item {seqs[leg]} leaves the geofence ({what})"
+        )
+
+    def _item_path(self, item: MissionItem, prev: Vec3) -> list[Vec3]:
+        """The corners a mission item flies through from ``prev`` (NED m): as the mission executor flies
+        them, a takeoff climbs then moves over its point, a landing moves over its point then
+        descends, a return climbs to RTL_RETURN_ALT (if lower), flies home and descends."""
+        assert self._home is not None
+        command = item.command
+        if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            z = min(prev[2], -self._config.return_alt_m)
+            return [(prev[0], prev[1], z), (HOME_NED[0], HOME_NED[1], z), HOME_NED]
+        if command not in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME,
+                           mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LAND):
+            return []
+        target = item_position_ned(item, prev, self._home)
+        if command == mavlink.MAV_CMD_NAV_TAKEOFF:
+            return [(prev[0], prev[1], target[2]), target]
+        if command == mavlink.MAV_CMD_NAV_LAND:
+            return [(target[0], target[1], prev[2]), (target[0], target[1], HOME_NED[2])]
+        return [target]
+
     def _check_failsafes(self, health: VehicleHealth) -> None:
         """Ask :func:`~.failsafe.evaluate` and apply its steps in order."""
         verdict = evaluate(
@@ -541,6 +690,8 @@ class Commander:
                 battery_warning=self._battery.warning,
                 battery_remaining_frac=self._battery.remaining_frac,
                 low_battery_action=self._safety.battery.action,
+                fence_breach=None if self._fence_breach is None else str(self._fence_breach),
+                fence_action=self._safety.geofence.action,
             ),
             self._failsafes,
         )
@@ -555,6 +706,8 @@ class Commander:
                 self._enter_rtl()
             elif step.action == FailsafeAction.LAND and self._mode != modes.LAND:
                 self._enter_land()
+            elif step.action == FailsafeAction.TERMINATE and self._armed:
+                self._disarm("flight termination")
 
     def _run_mode(self) -> None:
         t_s = self._t_s

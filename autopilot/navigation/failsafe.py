@@ -16,8 +16,10 @@ applies the steps (:meth:`~autopilot.navigation.commander.Commander.update`).
   reached; COM_LOW_BAT_ACT says what (:func:`_battery_step`): low always only warns; a return
   without home, during an estimator landing or while landing lands or warns instead.
 
-``fence_breach`` is the geofence's slot (issue 16); it defaults to "nothing to report" and no rule
-reads it yet.
+- **Geofence** breached (:mod:`.geofence`: the estimate, or where the vehicle would stop, outside) in
+  the air: GF_ACTION (warn, hold, return, terminate, land, or nothing); latched until back inside, so
+  a vehicle that holds inside after a predicted breach is not asked again; a hold or return during an
+  estimator landing or while landing only warns, a return without home lands; terminate always.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from autopilot.navigation.arming import VehicleHealth
 from autopilot.navigation.battery import BatteryWarning, LowBatteryAction
 from autopilot.navigation.config import DataLinkLossAction
 from autopilot.navigation.events import Severity
+from autopilot.navigation.geofence import FenceAction
 from autopilot.navigation.modes import FlightMode
 
 
@@ -47,13 +50,16 @@ class FailsafeAction(Enum):
     """Return to launch (AUTO.RTL), unless returning already."""
     LAND = "land"
     """Land where the vehicle is (AUTO.LAND), unless landing already."""
+    TERMINATE = "terminate"
+    """Flight termination: motors off at once (disarm), wherever the vehicle is."""
 
     @property
     def severity(self) -> Severity:
         """The STATUSTEXT severity of the step's text."""
-        return {FailsafeAction.NONE: Severity.INFO, FailsafeAction.WARN: Severity.WARNING}.get(
-            self, Severity.CRITICAL
-        )
+        return {
+            FailsafeAction.NONE: Severity.INFO, FailsafeAction.WARN: Severity.WARNING,
+            FailsafeAction.TERMINATE: Severity.EMERGENCY,
+        }.get(self, Severity.CRITICAL)
 
 
 @dataclass(frozen=True)
@@ -75,7 +81,9 @@ class FailsafeInputs:
     datalink_loss_action: int
     """NAV_DLL_ACT (:class:`~autopilot.navigation.config.DataLinkLossAction`)."""
     fence_breach: str | None = None
-    """Slot for the geofence (issue 16): what is breached, e.g. "maximum altitude"; None: no breach."""
+    """What of the geofence is breached, e.g. "maximum altitude (20 m)"; None: inside (or no fence)."""
+    fence_action: int = FenceAction.HOLD
+    """GF_ACTION (:class:`~autopilot.navigation.geofence.FenceAction`)."""
     battery_warning: BatteryWarning = BatteryWarning.NONE
     """How low the battery is (:class:`~.battery.BatteryMonitor`)."""
     battery_remaining_frac: float | None = None
@@ -94,6 +102,8 @@ class FailsafeLatches:
     """GCS link lost in the air: NAV_DLL_ACT taken."""
     battery: BatteryWarning = BatteryWarning.NONE
     """The highest battery level acted on (it never falls: a pack does not recharge in flight)."""
+    fence: bool = False
+    """Geofence breached in the air: GF_ACTION taken; cleared once inside again."""
 
 
 @dataclass(frozen=True)
@@ -121,7 +131,7 @@ def evaluate(inputs: FailsafeInputs, latches: FailsafeLatches) -> FailsafeVerdic
     docstring). Each step is decided on the mode the steps before it leave."""
     health, in_air = inputs.health, inputs.in_air
     mode, followed = inputs.mode, inputs.offboard_followed
-    estimator, gcs_link, battery = latches.estimator, latches.gcs_link, latches.battery
+    estimator, gcs_link, battery, fence = latches.estimator, latches.gcs_link, latches.battery, latches.fence
     steps: list[FailsafeStep] = []
     estimator_bad = not (health.ekf_healthy and health.sensors_present)
     if estimator_bad and in_air and not estimator:
@@ -148,8 +158,16 @@ def evaluate(inputs: FailsafeInputs, latches: FailsafeLatches) -> FailsafeVerdic
         battery = inputs.battery_warning
         steps.append(_battery_step(inputs, estimator, mode))
         mode = _mode_after(steps[-1].action, mode)
+    if inputs.fence_breach is not None and in_air and not fence:
+        fence = True
+        step = _fence_step(inputs, inputs.fence_breach, estimator, mode)
+        if step is not None:
+            steps.append(step)
+            mode = _mode_after(step.action, mode)
+    elif inputs.fence_breach is None:
+        fence = False
     return FailsafeVerdict(
-        dataclasses.replace(latches, estimator=estimator, gcs_link=gcs_link, battery=battery),
+        dataclasses.replace(latches, estimator=estimator, gcs_link=gcs_link, battery=battery, fence=fence),
         tuple(steps), stop_offboard,
     )
 
@@ -173,6 +191,35 @@ _BATTERY_ACTIONS = {  # (COM_LOW_BAT_ACT, level) -> action; missing: warn
     (LowBatteryAction.RETURN_THEN_LAND, BatteryWarning.CRITICAL): FailsafeAction.RETURN,
     (LowBatteryAction.RETURN_THEN_LAND, BatteryWarning.EMERGENCY): FailsafeAction.LAND,
 }
+
+
+_FENCE_ACTIONS = {
+    FenceAction.WARN: FailsafeAction.WARN,
+    FenceAction.HOLD: FailsafeAction.HOLD,
+    FenceAction.RETURN: FailsafeAction.RETURN,
+    FenceAction.TERMINATE: FailsafeAction.TERMINATE,
+    FenceAction.LAND: FailsafeAction.LAND,
+}
+
+
+def _fence_step(inputs: FailsafeInputs, what: str, estimator: bool, mode: FlightMode) -> FailsafeStep | None:
+    """GF_ACTION's step for a breach of ``what`` (None for GF_ACTION 0)."""
+    action = _FENCE_ACTIONS.get(FenceAction(inputs.fence_action))
+    if action is None:
+        return None
+    if action == FailsafeAction.RETURN and not inputs.home_set:
+        action = FailsafeAction.LAND
+    if action in (FailsafeAction.HOLD, FailsafeAction.RETURN, FailsafeAction.LAND) and (
+        estimator or mode == modes.LAND
+    ):
+        action = FailsafeAction.WARN
+    verb = {
+        FailsafeAction.HOLD: "holding", FailsafeAction.RETURN: "returning", FailsafeAction.LAND: "landing",
+        FailsafeAction.TERMINATE: "terminating",
+    }.get(action)
+    if verb is None:
+        return FailsafeStep(action, f"Geofence breached: {what}")
+    return FailsafeStep(action, f"Failsafe: geofence breached ({what}), {verb}")
 
 
 def _battery_step(inputs: FailsafeInputs, estimator: bool, mode: FlightMode) -> FailsafeStep:

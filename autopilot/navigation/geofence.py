@@ -245,7 +245,7 @@ class Breach:
     """A fence breach: what is breached and whether only the prediction is outside yet."""
 
     what: str
-    """e.g. "outside the fence", "maximum altitude (20 m)"."""
+    """e.g. "outside the fence", "maximum altitude 20 m"."""
     vertical: bool
     """The height limit (FENCE_BREACH_MAXALT), else the horizontal ones (FENCE_BREACH_BOUNDARY)."""
     predicted: bool
@@ -255,6 +255,19 @@ class Breach:
     def breach_type(self) -> int:
         """FENCE_STATUS.breach_type."""
         return mavlink.FENCE_BREACH_MAXALT if self.vertical else mavlink.FENCE_BREACH_BOUNDARY
+
+    def __str__(self) -> str:
+        return f"{self.what} ahead" if self.predicted else self.what
+
+
+@dataclass(frozen=True)
+class FenceStatus:
+    """What FENCE_STATUS reports: whether breached now, how many breaches, the latest's type and time."""
+
+    breached: bool = False
+    breach_count: int = 0
+    breach_type: int = mavlink.FENCE_BREACH_NONE
+    breach_time_us: int = 0
 
 
 @dataclass
@@ -278,10 +291,10 @@ class Geofence:
         c = self.config
         height_m = home_ned_m[2] - pos_ned_m[2]
         if c.max_ver_dist_m > 0.0 and height_m > c.max_ver_dist_m:
-            return f"maximum altitude ({c.max_ver_dist_m:g} m)", True
+            return f"maximum altitude {c.max_ver_dist_m:g} m", True
         ne = (pos_ned_m[0], pos_ned_m[1])
         if c.max_hor_dist_m > 0.0 and math.dist(ne, home_ned_m[:2]) > c.max_hor_dist_m:
-            return f"maximum distance ({c.max_hor_dist_m:g} m)", False
+            return f"maximum distance {c.max_hor_dist_m:g} m", False
         if any(not z.inclusion and z.contains(ne) for z in self.zones.zones):
             return "inside an exclusion zone", False
         groups = self._inclusion_groups()
@@ -318,11 +331,11 @@ class Geofence:
     def _leg_violation(self, a: Vec3, b: Vec3, home: Vec3) -> str | None:
         c = self.config
         if c.max_ver_dist_m > 0.0 and max(home[2] - a[2], home[2] - b[2]) > c.max_ver_dist_m:
-            return f"maximum altitude ({c.max_ver_dist_m:g} m)"
+            return f"maximum altitude {c.max_ver_dist_m:g} m"
         a2, b2 = (a[0], a[1]), (b[0], b[1])
         if c.max_hor_dist_m > 0.0:  # a disc is convex: both ends inside is enough
             if max(math.dist(a2, home[:2]), math.dist(b2, home[:2])) > c.max_hor_dist_m:
-                return f"maximum distance ({c.max_hor_dist_m:g} m)"
+                return f"maximum distance {c.max_hor_dist_m:g} m"
         for z in self.zones.zones:
             if z.inclusion:
                 continue

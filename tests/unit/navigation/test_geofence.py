@@ -69,8 +69,8 @@ def test_inside_one_inclusion_group_and_outside_every_exclusion() -> None:
 def test_limits_from_home() -> None:
     f = fence(max_hor_dist_m=30.0, max_ver_dist_m=20.0)
     assert f.active and f.violation((29.0, 0.0, -19.0), HOME_NED) is None
-    assert f.violation((25.0, 25.0, -5.0), HOME_NED) == ("maximum distance (30 m)", False)
-    assert f.violation((0.0, 0.0, -21.0), HOME_NED) == ("maximum altitude (20 m)", True)
+    assert f.violation((25.0, 25.0, -5.0), HOME_NED) == ("maximum distance 30 m", False)
+    assert f.violation((0.0, 0.0, -21.0), HOME_NED) == ("maximum altitude 20 m", True)
     assert not fence().active  # nothing uploaded, no limits: nothing to enforce
     assert not dataclasses.replace(f, enabled=False).active  # DO_FENCE_ENABLE 0
 
@@ -154,9 +154,9 @@ def test_paths_legs_are_checked_exactly() -> None:
     # a waypoint above the ceiling, a leg beyond the distance limit
     limits = fence(max_ver_dist_m=10.0, max_hor_dist_m=50.0)
     path = [(0.0, 0.0, 0.0), (0.0, 0.0, -5.0), (0.0, 0.0, -12.0)]
-    assert limits.path_violation(path, HOME_NED) == (2, "maximum altitude (10 m)")
+    assert limits.path_violation(path, HOME_NED) == (2, "maximum altitude 10 m")
     far = [(0.0, 0.0, -5.0), (60.0, 0.0, -5.0)]
-    assert limits.path_violation(far, HOME_NED) == (1, "maximum distance (50 m)")
+    assert limits.path_violation(far, HOME_NED) == (1, "maximum distance 50 m")
 
 
 def test_an_inactive_fence_allows_everything() -> None:
