@@ -49,6 +49,7 @@ class FlightCommands:
             mavlink.MAV_CMD_MISSION_START: self.mission_start,
             mavlink.MAV_CMD_DO_REPOSITION: self.reposition,
             mavlink.MAV_CMD_DO_CHANGE_SPEED: self.change_speed,
+            mavlink.MAV_CMD_DO_FENCE_ENABLE: self.fence_enable,
         }
         for command, handler in table.items():
             server.register(command, handler)
@@ -105,6 +106,14 @@ class FlightCommands:
     def reposition(self, request: CommandRequest) -> CommandResult:
         """DO_REPOSITION to param5/6 lat/lon (NaN: here) and param7 altitude."""
         return _result(self.commander.reposition(request.lat_deg, request.lon_deg, self._alt_amsl_m(request)))
+
+    def fence_enable(self, request: CommandRequest) -> CommandResult:
+        """DO_FENCE_ENABLE: param1 0 disable, 1 enable, 2 disable the floor only (there is no floor: the
+        fence stays enabled)."""
+        value = request.params[0]
+        if value not in (0.0, 1.0, 2.0):
+            return CommandResult.denied(f"param1 {value:g} is not 0 (disable), 1 (enable) or 2 (floor off)")
+        return _result(self.commander.enable_fence(value != 0.0))
 
     def change_speed(self, request: CommandRequest) -> CommandResult:
         """DO_CHANGE_SPEED: param2 horizontal speed (m/s; -1 no change, -2 default)."""

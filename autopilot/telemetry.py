@@ -60,6 +60,7 @@ class Telemetry:
         table: list[tuple[int, MessageBuilder, float]] = [
             (M.MAVLINK_MSG_ID_SYS_STATUS, self.sys_status, 1.0),
             (M.MAVLINK_MSG_ID_BATTERY_STATUS, self.battery_status, 1.0),
+            (M.MAVLINK_MSG_ID_FENCE_STATUS, self.fence_status, 1.0),
             (M.MAVLINK_MSG_ID_ATTITUDE, self.attitude, 20.0),
             (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self.local_position_ned, 10.0),
             (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, self.global_position_int, 10.0),
@@ -126,6 +127,17 @@ class Telemetry:
             0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 32767, voltages, current_ca, consumed, -1,
             remaining_pct, 0, self.core.commander.battery_warning.charge_state, [0, 0, 0, 0],
             M.MAV_BATTERY_MODE_UNKNOWN, 0,
+        )
+
+    def fence_status(self) -> M.MAVLink_fence_status_message | None:
+        """Whether the geofence is breached now, the breaches so far, the latest one's type and time
+        (ms of vehicle time); None while no geofence is active."""
+        status = self.core.commander.fence_status
+        if status is None:
+            return None
+        return M.MAVLink_fence_status_message(
+            int(status.breached), min(status.breach_count, 65535), status.breach_type,
+            status.breach_time_us // 1000, M.FENCE_MITIGATE_UNKNOWN,
         )
 
     def attitude(self) -> M.MAVLink_attitude_message:

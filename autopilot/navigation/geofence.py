@@ -42,8 +42,9 @@ Interval = tuple[float, float]
 
 BRAKE_LAG_S = 0.5
 """Seconds of motion counted before the braking starts to bite: one 50 Hz step to notice, the rest
-the position controllers' lag behind a braking reference (measured: the MPC and the PID settle a
-2 m/s stop ~0.3–0.4 s behind the reference)."""
+for the estimate's and the controller's lag behind the braking reference. A margin, chosen on the
+safe side: in tests/e2e/test_geofence.py the MPC, streamed outwards at 2 m/s, was held at 14.1 m by
+a 15 m limit (predicted stop 2.5 m after the trigger, 1.6 m flown)."""
 _EPS = 1e-9
 
 POLYGON_INCLUSION = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
