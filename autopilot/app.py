@@ -14,6 +14,7 @@ import signal
 
 from autopilot.command_handlers import FlightCommands
 from autopilot.estimation.config import EkfConfig
+from autopilot.failure_injection import FailureCommands, FailureInjectionConfig, SensorFailures
 from autopilot.flight import CONTROL_CONFIGS, FlightCore, Motors
 from autopilot.hil import GeodeticOrigin, HilLink
 from autopilot.navigation import modes
@@ -45,7 +46,9 @@ from flightkit.transport import mavlink
 
 log = logging.getLogger("autopilot")
 
-CONFIG_CLASSES = (*NAVIGATION_CONFIGS, *CONTROL_CONFIGS, EkfConfig, FailsafeConfig, OffboardConfig)
+CONFIG_CLASSES = (
+    *NAVIGATION_CONFIGS, *CONTROL_CONFIGS, EkfConfig, FailsafeConfig, OffboardConfig, FailureInjectionConfig
+)
 """Every config dataclass whose fields are parameters, in the order the parameter list shows them."""
 
 HEARTBEAT_PERIOD_S = 1.0
@@ -74,11 +77,18 @@ class Autopilot:
         )
         self.streams = StreamScheduler(links)
         self.telemetry = Telemetry(self.core, links)
+        self.sensor_failures = SensorFailures()
+        self.plant: HilLink | None = None
+        """The HIL link, once :func:`run` has opened it (motor failures are forwarded over it)."""
         self._reporting_progress = False
         self._wire(opts)
 
     def _wire(self, opts: argparse.Namespace) -> None:
         FlightCommands(self.commander).register(self.commands)
+        FailureCommands(
+            lambda: self.params.get("SYS_FAILURE_EN") == 1, self.sensor_failures,
+            lambda *failure: self.plant is not None and self.plant.forward_motor_failure(*failure), self.text,
+        ).register(self.commands)
         self.mission_server.register_commands(self.commands)
         self.telemetry.register(self.streams)
         self.streams.add(
@@ -137,14 +147,16 @@ class Autopilot:
     # -- hil.FrameHandler ----------------------------------------------------------------------------
 
     def on_gps(self, gps: GpsSample) -> None:
-        """A GPS fix for the flight core."""
-        self.core.on_gps(gps)
+        """A GPS fix for the flight core (unless an injected failure keeps it)."""
+        if (fix := self.sensor_failures.gps(gps)) is not None:
+            self.core.on_gps(fix)
 
     def on_imu_frame(
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
     ) -> tuple[Motors, bool]:
-        """The flight core's frame."""
-        return self.core.on_imu_frame(imu, baro, mag)
+        """The flight core's frame, its sensors through the injected failures."""
+        f = self.sensor_failures
+        return self.core.on_imu_frame(f.imu(imu), f.baro(baro), f.mag(mag))
 
     def on_battery(self, battery: BatterySample) -> None:
         """The plant's pack for the flight core."""
@@ -186,6 +198,7 @@ async def run(opts: argparse.Namespace) -> None:
     app = Autopilot(opts, links)
     hil = HilLink(opts.sim, opts.sysid, app, app.on_truth, app.on_origin)
     await hil.open()
+    app.plant = hil
     heartbeat = asyncio.create_task(app.heartbeat_loop())
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()

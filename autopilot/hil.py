@@ -130,6 +130,17 @@ class HilLink:
                 what = "no frame yet" if frames == 0 else f"no frame for {silent_s} s"
                 log.warning("waiting for the plant at %s: %s (is sitl running?)", self.sim_address, what)
 
+    def forward_motor_failure(self, failure_type: int, motor: int, thrust_frac: float) -> bool:
+        """Send the plant a motor failure (COMMAND_LONG MAV_CMD_INJECT_FAILURE, unit motor; ``motor``
+        1–4, 0 all; ``thrust_frac`` for type WRONG); False before the plant has sent a frame."""
+        if self.link is None or self._last_frame_us < 0:
+            return False
+        self.link.mav.command_long_send(
+            self.system_id, 1, mavlink.MAV_CMD_INJECT_FAILURE, 0,
+            mavlink.FAILURE_UNIT_SYSTEM_MOTOR, failure_type, motor, thrust_frac, 0, 0, 0,
+        )
+        return True
+
     def _on_message(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:
         kind = msg.get_type()
         if kind == "HIL_SENSOR":

@@ -38,6 +38,7 @@ from autopilot.navigation.events import (
     StatusText,
 )
 from autopilot.navigation.failsafe import FailsafeAction, FailsafeInputs, FailsafeLatches, evaluate
+from autopilot.navigation.failure_detector import AttitudeFailure, FailureDetector
 from autopilot.navigation.geofence import Braking, Breach, FenceStatus, FenceZones, Geofence, zones_from_items
 from autopilot.navigation.land_detector import LandDetector, LandPhase
 from autopilot.navigation.launch_grid import PendingLaunch
@@ -90,6 +91,7 @@ class Commander:
         self.offboard_fence_drops = 0
         """Offboard setpoints dropped because their position is outside the geofence (since start)."""
         self._fence_drop_told = False  # once per stream
+        self._failure_detector = FailureDetector()
 
     # ---- configuration and inputs -------------------------------------------------------------
 
@@ -197,6 +199,10 @@ class Commander:
         if not health.offboard_signal_ok:
             self._fence_drop_told = False
         self._check_fence(time_us, state)
+        attitude_failure = None
+        if self._armed:
+            roll, pitch, _ = euler_from_quat(state.quat_wxyz)
+            attitude_failure = self._failure_detector.update(t_s, roll, pitch, self._safety.failure_detector)
         height_m = -self._pos[2] if health.ekf_healthy else math.nan
         was_landed = self._detector.landed
         self._detector.update(
@@ -214,7 +220,9 @@ class Commander:
             self._queue.reset_hold(self._pos, t_s)
             if self._mode == modes.MISSION and not self._mission.executing_landing:
                 self._set_mode(modes.LOITER)  # an unplanned touchdown ends the mission run
-        self._check_failsafes(health)
+        self._check_failsafes(health, attitude_failure)
+        if not self._armed:
+            return
         self._run_mode()
         self._check_auto_disarm()
         self._queue.prune(t_s)
@@ -311,6 +319,7 @@ class Commander:
         self._say(Severity.INFO, "Armed")
         self._detector.reset()
         self._auto_disarm.armed()
+        self._failure_detector.reset()
         self._queue.reset_hold(self._pos, self._t_s)
         if self._mode == modes.TAKEOFF:
             self._launch_takeoff(self._config.takeoff_alt_m)
@@ -676,7 +685,7 @@ class Commander:
             return [(target[0], target[1], prev[2]), (target[0], target[1], HOME_NED[2])]
         return [target]
 
-    def _check_failsafes(self, health: VehicleHealth) -> None:
+    def _check_failsafes(self, health: VehicleHealth, attitude_failure: AttitudeFailure | None) -> None:
         """Ask :func:`~.failsafe.evaluate` and apply its steps in order."""
         verdict = evaluate(
             FailsafeInputs(
@@ -692,6 +701,7 @@ class Commander:
                 low_battery_action=self._safety.battery.action,
                 fence_breach=None if self._fence_breach is None else str(self._fence_breach),
                 fence_action=self._safety.geofence.action,
+                attitude_failure=None if attitude_failure is None else str(attitude_failure),
             ),
             self._failsafes,
         )

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 
 from autopilot.navigation.battery import BatteryConfig
+from autopilot.navigation.failure_detector import FailureDetectorConfig
 from autopilot.navigation.geofence import GeofenceConfig
 from autopilot.navigation.reference import MotionLimits
 from autopilot.paramspec import config_from_values, param
@@ -155,17 +156,19 @@ class LandDetectorConfig:
     )
 
 
-SAFETY_CONFIG_CLASSES: tuple[type, ...] = (BatteryConfig, GeofenceConfig)
+SAFETY_CONFIG_CLASSES: tuple[type, ...] = (BatteryConfig, GeofenceConfig, FailureDetectorConfig)
 """The config classes of the safety checks, in :class:`SafetyConfig`'s field order."""
 
 
 @dataclass(frozen=True)
 class SafetyConfig:
     """What the commander's safety checks read besides :class:`NavigationConfig`: the battery's
-    thresholds and action (:mod:`.battery`), the geofence's action and limits (:mod:`.geofence`)."""
+    thresholds and action (:mod:`.battery`), the geofence's action and limits (:mod:`.geofence`),
+    the attitude failure detector's limits (:mod:`.failure_detector`)."""
 
     battery: BatteryConfig = field(default_factory=BatteryConfig)
     geofence: GeofenceConfig = field(default_factory=GeofenceConfig)
+    failure_detector: FailureDetectorConfig = field(default_factory=FailureDetectorConfig)
 
     @classmethod
     def from_values(cls, values: Mapping[str, float]) -> SafetyConfig:

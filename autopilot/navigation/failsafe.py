@@ -16,6 +16,8 @@ applies the steps (:meth:`~autopilot.navigation.commander.Commander.update`).
   reached; COM_LOW_BAT_ACT says what (:func:`_battery_step`): low always only warns; a return
   without home, during an estimator landing or while landing lands or warns instead.
 
+- **Attitude failure** (:mod:`.failure_detector`: roll or pitch beyond FD_FAIL_R / FD_FAIL_P for
+  their trigger times) while armed, on the ground too: terminate (motors off), before anything else.
 - **Geofence** breached (:mod:`.geofence`: the estimate, or where the vehicle would stop, outside) in
   the air: GF_ACTION (warn, hold, return, terminate, land, or nothing); latched until back inside, so
   a vehicle that holds inside after a predicted breach is not asked again; a hold or return during an
@@ -90,6 +92,8 @@ class FailsafeInputs:
     """Charge left, 0…1, for the operator's text; None: no battery monitored."""
     low_battery_action: int = LowBatteryAction.WARN
     """COM_LOW_BAT_ACT (:class:`~autopilot.navigation.battery.LowBatteryAction`)."""
+    attitude_failure: str | None = None
+    """What the failure detector saw while armed, e.g. "roll 95 deg"; None: attitude under control."""
 
 
 @dataclass(frozen=True)
@@ -133,6 +137,10 @@ def evaluate(inputs: FailsafeInputs, latches: FailsafeLatches) -> FailsafeVerdic
     mode, followed = inputs.mode, inputs.offboard_followed
     estimator, gcs_link, battery, fence = latches.estimator, latches.gcs_link, latches.battery, latches.fence
     steps: list[FailsafeStep] = []
+    if inputs.attitude_failure is not None:  # nothing else matters: the motors go off
+        return FailsafeVerdict(latches, (FailsafeStep(
+            FailsafeAction.TERMINATE, f"Failsafe: attitude failure ({inputs.attitude_failure}), terminating"
+        ),), stop_offboard=False)
     estimator_bad = not (health.ekf_healthy and health.sensors_present)
     if estimator_bad and in_air and not estimator:
         estimator = True
