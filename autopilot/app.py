@@ -13,13 +13,13 @@ import logging
 import signal
 
 from autopilot.command_handlers import FlightCommands
+from autopilot.control.inner_loop import Motors
+from autopilot.control.registry import CONTROL_CONFIGS
 from autopilot.estimation.config import EkfConfig
 from autopilot.failure_injection import FailureCommands, FailureInjectionConfig, SensorFailures
-from autopilot.flight import CONTROL_CONFIGS, FlightCore, Motors
+from autopilot.flight import FlightCore
 from autopilot.hil import GeodeticOrigin, HilLink
-from autopilot.navigation import modes
 from autopilot.navigation.config import CONFIG_CLASSES as NAVIGATION_CONFIGS
-from autopilot.navigation.config import ControllerType
 from autopilot.navigation.events import (
     ArmedChanged,
     Event,
@@ -33,7 +33,9 @@ from autopilot.services.commands import CommandServer
 from autopilot.services.failsafe_config import FailsafeConfig
 from autopilot.services.identity import autopilot_version_message
 from autopilot.services.links import LinkSet
-from autopilot.services.missions import MissionServer, MissionStore
+from autopilot.services.mission_items import MissionType
+from autopilot.services.mission_protocol import MissionServer
+from autopilot.services.mission_store import MissionStore
 from autopilot.services.offboard import OffboardConfig, OffboardServer
 from autopilot.services.params import ParamServer, ParamStore
 from autopilot.services.statustext import StatusText
@@ -42,6 +44,7 @@ from autopilot.telemetry import Telemetry
 from autopilot.topics import BaroSample, BatterySample, GpsSample, ImuSample, MagSample
 from flightkit.airframe import load_airframe
 from flightkit.cli import READY_MARKER
+from flightkit.controllers import controller_info
 from flightkit.transport import mavlink
 
 log = logging.getLogger("autopilot")
@@ -52,7 +55,6 @@ CONFIG_CLASSES = (
 """Every config dataclass whose fields are parameters, in the order the parameter list shows them."""
 
 HEARTBEAT_PERIOD_S = 1.0
-MISSION_MODE_ACTIVE, MISSION_MODE_SUSPENDED = 1, 2
 
 
 class Autopilot:
@@ -63,24 +65,22 @@ class Autopilot:
         self.text = StatusText(links)
         specs = [spec for cls in CONFIG_CLASSES for spec in specs_of(cls)]
         self.params = ParamStore(specs, opts.state_dir)
-        controller = ControllerType.MPC if opts.controller == "mpc" else ControllerType.PID
-        self.params.set("CTRL_TYPE", controller.value)
+        self.params.set("CTRL_TYPE", controller_info(opts.controller).ctrl_type)
         self.param_server = ParamServer(links, self.params, self.text)
         self.core = FlightCore(self.params.values(), load_airframe())
         self.commander = self.core.commander
         self.missions = MissionStore(opts.state_dir)
-        self.mission_server = MissionServer(links, self.missions, self.text)
+        self.mission_server = MissionServer(links, self.missions, self.commander, self.text)
         self.commands = CommandServer(links, self.text)
         self.offboard = OffboardServer(
-            links, self.text, self.commander,
-            estimate=lambda: self.core.state, loss_timeout_s=lambda: self.params.get("COM_OF_LOSS_T"),
+            links, self.text, self.commander, estimate=lambda: self.core.record.estimate.state,
+            loss_timeout_s=lambda: self.params.get("COM_OF_LOSS_T"),
         )
         self.streams = StreamScheduler(links)
         self.telemetry = Telemetry(self.core, links)
         self.sensor_failures = SensorFailures()
         self.plant: HilLink | None = None
         """The HIL link, once :func:`run` has opened it (motor failures are forwarded over it)."""
-        self._reporting_progress = False
         self._wire(opts)
 
     def _wire(self, opts: argparse.Namespace) -> None:
@@ -89,7 +89,6 @@ class Autopilot:
             lambda: self.params.get("SYS_FAILURE_EN") == 1, self.sensor_failures,
             lambda *failure: self.plant is not None and self.plant.forward_motor_failure(*failure), self.text,
         ).register(self.commands)
-        self.mission_server.register_commands(self.commands)
         self.telemetry.register(self.streams)
         self.streams.add(
             mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, self.mission_server.mission_current_message, 1.0
@@ -100,17 +99,11 @@ class Autopilot:
         )
         self.streams.register_commands(self.commands)
         self.params.add_listener(lambda name, value: self.core.apply_parameters(self.params.values(), name))
-        self.missions.add_items_listener(lambda items: self.commander.set_mission(list(items)))
-        self.missions.add_current_listener(self._on_store_current)
-        self.commander.set_mission(list(self.missions.items))
+        self.missions.add_listener(MissionType.MISSION, lambda items: self.commander.set_mission(list(items)))
+        self.commander.set_mission(list(self.missions.items(MissionType.MISSION)))
+        self.missions.add_listener(MissionType.FENCE, self.commander.set_fence)
+        self.commander.set_fence(self.missions.items(MissionType.FENCE))
         self.core.on_events = self._on_events
-        self.core.gcs_link_ok = self.gcs_link_ok
-        self.core.offboard_signal_ok = self.offboard.signal_ok
-
-    def _on_store_current(self, seq: int) -> None:
-        """A ground station set the current item (not the commander reporting its progress)."""
-        if not self._reporting_progress and seq != self.commander.mission_current_seq:
-            self.commander.set_mission_current(seq)
 
     def _on_events(self, events: list[Event]) -> None:
         for event in events:
@@ -120,17 +113,10 @@ class Autopilot:
             elif isinstance(event, ItemReached):
                 self.mission_server.item_reached(event.seq)
             elif isinstance(event, MissionCurrentChanged):
-                self._reporting_progress = True
-                try:
-                    self.missions.set_current(event.seq)
-                finally:
-                    self._reporting_progress = False
-                active = self.commander.mode == modes.MISSION
-                self.mission_server.set_mission_state(
-                    event.mission_state, MISSION_MODE_ACTIVE if active else MISSION_MODE_SUSPENDED
-                )
+                self.mission_server.report_progress()
             elif isinstance(event, ModeChanged | ArmedChanged):
                 self.send_heartbeat()
+                self.mission_server.report_progress()  # mission_mode follows the flight mode
                 log.info("%s", event)
 
     def on_origin(self, origin: GeodeticOrigin) -> None:
@@ -154,9 +140,11 @@ class Autopilot:
     def on_imu_frame(
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
     ) -> tuple[Motors, bool]:
-        """The flight core's frame, its sensors through the injected failures."""
-        f = self.sensor_failures
-        return self.core.on_imu_frame(f.imu(imu), f.baro(baro), f.mag(mag))
+        """The flight core's frame, with the link state as it is now and its sensors through the
+        injected failures."""
+        core, f = self.core, self.sensor_failures
+        core.set_link_state(gcs_link_ok=self.gcs_link_ok(), offboard_signal_ok=self.offboard.signal_ok())
+        return core.on_imu_frame(f.imu(imu), f.baro(baro), f.mag(mag))
 
     def on_battery(self, battery: BatterySample) -> None:
         """The plant's pack for the flight core."""
@@ -206,7 +194,7 @@ async def run(opts: argparse.Namespace) -> None:
         loop.add_signal_handler(sig, stop.set)
     log.info(
         "%s sim %s:%d, links %s, controller %s, %d parameters", READY_MARKER, opts.sim.host, opts.sim.port,
-        " ".join(str(a) for a in [*opts.gcs, *opts.api]), app.core.controller_name, len(app.params),
+        " ".join(str(a) for a in [*opts.gcs, *opts.api]), app.core.record.controller, len(app.params),
     )
     try:
         await stop.wait()
