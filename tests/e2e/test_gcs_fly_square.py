@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -255,7 +256,8 @@ def test_everyday_commands_against_the_autopilot(tmp_path: Path) -> None:
         async with Stack(tmp_path / "stack") as stack:
             assert await stack.run_gcs(["status", "--wait", "30"]) == 0
             shown = (tmp_path / "stack" / "gcs.log").read_text()
-            assert "battery 12.60 V\n" in shown and "mission   none\n" in shown  # no estimate, no mission
+            # the plant's full 3S pack at rest (12.6 V less the avionics' draw); no estimate, no mission
+            assert re.search(r"battery 12\.(59|60) V 100 %\n", shown) and "mission   none\n" in shown
             assert await stack.run_gcs(["param", "get", "NAV_ACC_RAD"]) == 0
             assert await stack.run_gcs(["param", "set", "NAV_ACC_RAD", "1e9"]) == 1
             speed = MissionItem(mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_MISSION, (1, 3, -1, 0))

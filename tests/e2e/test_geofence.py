@@ -1,10 +1,8 @@
 """The geofence on the real stack: a mission leaving it is refused at MISSION_START, a fence shrunk
-under the vehicle returns it home (GF_ACTION 3) at the next position-control step, and an offboard
-velocity stream pushing outwards is held inside the line (the predicted breach); shown on truth.
-
-The fence here is GF_MAX_HOR_DIST (a parameter): fence items (polygons, circles) reach the commander
-through the fence store of the mission protocol (Commander.set_fence), tested without sockets in
-tests/unit/navigation/test_geofence_commander.py.
+under the vehicle returns it home (GF_ACTION 3) at the next position-control step, an offboard
+velocity stream pushing outwards is held inside the line (the predicted breach), shown on truth; and
+fence items uploaded as QGroundControl uploads them (mission protocol, mission_type FENCE) are
+enforced: arming outside them, and a mission crossing an exclusion zone, are refused with the reason.
 """
 
 from __future__ import annotations
@@ -17,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from flightkit.addresses import parse_link
 from flightkit.frames import ned_to_geodetic
 from flightkit.transport import mavlink
 from gcs.client import MissionItem, Vehicle, connect
@@ -25,12 +24,14 @@ from gcs.client.modes import FlightMode
 from gcs.client.statustext import joined_texts
 from gcs.client.telemetry import Home
 from launcher.stack import Stack
-from tests.e2e.live import first, leftover_processes, truth_ned_m
+from tests.e2e.live import PLANT_HOME, first, leftover_processes, truth_ned_m
+from tests.protocol.services.harness import GroundStation, fence_item
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(180)]
 STEP_S = 60.0
 RTL_MODE = 4 << 16 | 5 << 24
 LOITER_MODE = 4 << 16 | 3 << 24
+PREARM_BIT = mavlink.MAV_SYS_STATUS_PREARM_CHECK
 VELOCITY_ONLY = (  # SET_POSITION_TARGET type_mask: velocities set, everything else ignored
     mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
     | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
@@ -172,3 +173,62 @@ def test_an_offboard_stream_pushing_outwards_is_held_inside(tmp_path: Path) -> N
     farthest = max(math.hypot(p[0], p[1]) for p in truth)
     assert 10.0 < farthest < limit_m, farthest  # it went out at 2 m/s and stopped inside the line
     assert breaches == 1
+
+
+def fence_polygon(corners_ne_m: list[tuple[float, float]], command: int) -> list[dict]:
+    """Fence items of one polygon around the plant's home (NE m)."""
+    items = []
+    for seq, (n, e) in enumerate(corners_ne_m):
+        lat, lon, _ = ned_to_geodetic(np.array([n, e, 0.0]), *PLANT_HOME)
+        items.append(fence_item(seq, command, float(len(corners_ne_m)), lat, lon))
+    return items
+
+
+def test_uploaded_fence_items_are_enforced(tmp_path: Path) -> None:
+    fence_type = mavlink.MAV_MISSION_TYPE_FENCE
+    inclusion = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+
+    async def scenario() -> dict:
+        out: dict = {}
+        async with Stack(tmp_path, speed=0) as stack, connect(stack.api_url, timeout_s=30) as vehicle:
+            home, _ = await ready(vehicle)
+            station = await GroundStation.open(parse_link(stack.gcs_url).port)
+            try:
+                await station.wait_connected(30.0)
+                # GIVEN an inclusion polygon 30-50 m north: home is outside it
+                away = fence_polygon([(30.0, -10.0), (50.0, -10.0), (50.0, 10.0), (30.0, 10.0)], inclusion)
+                out["upload_away"] = await station.upload(away, mission_type=fence_type)
+                station.drain()
+                await station.expect("SYS_STATUS", 5.0)  # may have been built before the upload
+                status = await station.expect("SYS_STATUS", 5.0)
+                assert status is not None
+                out["prearm_bit"] = status.onboard_control_sensors_health & PREARM_BIT
+                with pytest.raises(CommandDeniedError) as arm_refused:
+                    await vehicle.commands.arm()
+                out["arm_refused"] = arm_refused.value
+                # GIVEN a 40 m square around home with an exclusion circle 10 m north of it
+                lat, lon, _ = ned_to_geodetic(np.array([10.0, 0.0, 0.0]), *PLANT_HOME)
+                corners = [(-20.0, -20.0), (20.0, -20.0), (20.0, 20.0), (-20.0, 20.0)]
+                square = fence_polygon(corners, inclusion)
+                circle = fence_item(4, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 3.0, lat, lon)
+                out["upload_square"] = await station.upload([*square, circle], mission_type=fence_type)
+                # WHEN a mission would fly through the circle THEN MISSION_START is refused, naming it
+                await vehicle.mission.upload([takeoff(home), waypoint(home, 18.0)])
+                with pytest.raises(CommandDeniedError) as start_refused:
+                    await vehicle.commands.start_mission()
+                out["start_refused"] = start_refused.value
+                # AND FENCE_STATUS shows the active fence, not breached
+                out["fence_status"] = await station.expect("FENCE_STATUS", 5.0)
+            finally:
+                station.close()
+        return out
+
+    out = asyncio.run(scenario())
+    assert leftover_processes(tmp_path) == []
+    assert out["upload_away"] == out["upload_square"] == mavlink.MAV_MISSION_ACCEPTED
+    assert not out["prearm_bit"]
+    assert out["arm_refused"].reason.endswith("Arming denied: outside the geofence (outside the fence)")
+    assert out["start_refused"].reason.endswith(
+        "Mission refused: the way to item 1 leaves the geofence (crosses an exclusion zone)")
+    status = out["fence_status"]
+    assert status is not None and status.breach_status == 0 and status.breach_count == 0
