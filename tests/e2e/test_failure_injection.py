@@ -10,7 +10,7 @@ GIVEN the vehicle hovering 5 m above home, WHEN a failure is injected, THEN:
 - motor 1 degraded to 70 % thrust: it flies on, holding position;
 - GPS off: the estimator loses its position aiding, the EKF failsafe lands it, it disarms on the ground;
 - magnetometer garbage: the heading fusion rejects it, the EKF failsafe lands it;
-- barometer stuck: it flies on, GPS height keeping the estimate within 2.5 m;
+- barometer stuck: not detected; it flies on, level, while its height estimate drifts by metres;
 - gyro stuck: the rate loop is blind, the vehicle tumbles, the attitude failure detector terminates
   it (motors off, disarmed).
 
@@ -154,8 +154,13 @@ def test_garbage_from_the_magnetometer_lands_on_the_ekf_failsafe(tmp_path: Path)
     comes_down_and_disarms(out, "Failsafe: EKF unhealthy, landing", 25.0)
 
 
-def test_a_stuck_barometer_is_outweighed_by_gps(tmp_path: Path) -> None:
-    flies_on(fly(tmp_path, (M.FAILURE_UNIT_SENSOR_BARO, M.FAILURE_TYPE_STUCK, 0, 0), 25.0), 2.5)
+def test_a_stuck_barometer_is_flown_on_undetected(tmp_path: Path) -> None:
+    # not detected: the height estimate drifts (measured: 1.2 m up in one run, 3.6 m down in another,
+    # in 25 s, depending on when it sticks); the vehicle stays in the air, level and armed
+    out = fly(tmp_path, (M.FAILURE_UNIT_SENSOR_BARO, M.FAILURE_TYPE_STUCK, 0, 0), 25.0)
+    assert out.armed and out.disarmed_after_s is None, out.texts
+    heights = [-p[2] for p in out.truth_ned_m]  # above the ground at the plant's home, m
+    assert min(heights) > 0.5 and max(out.tilt_deg) < 15.0
 
 
 def test_a_stuck_gyro_tumbles_and_the_failure_detector_terminates(tmp_path: Path) -> None:
