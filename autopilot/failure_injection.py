@@ -28,7 +28,7 @@ import numpy as np
 from autopilot.paramspec import param
 from autopilot.services.commands import CommandRequest, CommandResult, CommandServer
 from autopilot.services.statustext import StatusText
-from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
+from autopilot.topics import BaroSample, GnssFix, ImuSample, MagSample
 from flightkit.transport import mavlink
 
 GARBAGE_FIELD_STD_GAUSS = 0.5
@@ -103,7 +103,7 @@ class SensorFailures:
             kinds = ", ".join(type_name(t) for t in sorted(SENSOR_FAILURES[unit]))
             raise ValueError(f"{unit_name(unit)} takes {kinds} (or ok), not {type_name(failure_type)}")
 
-    def gps(self, sample: GpsSample) -> GpsSample | None:
+    def gps(self, sample: GnssFix) -> GnssFix | None:
         """A fix, or None while the GPS is off."""
         return None if GPS in self.failures else sample
 

@@ -2,7 +2,8 @@
 with the simulator.
 
 It sends HEARTBEAT at 1 Hz (wall clock: the plant starts on the first one), decodes HIL_SENSOR /
-HIL_GPS into :mod:`autopilot.topics` samples, hands each IMU frame to the flight core and answers it
+HIL_GPS into :mod:`autopilot.topics` samples (GPS fixes geodetic, as the receiver gives them: the
+estimator places them in its frame), hands each IMU frame to the flight core and answers it
 with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``; only then does the
 handler do the frame's remaining work (telemetry), while the plant already computes the next frame.
 A re-sent frame (same ``time_usec``) is answered with the same controls and not run again.
@@ -13,47 +14,27 @@ BATTERY_STATUS (the plant's pack monitor) becomes a :class:`~autopilot.topics.Ba
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Protocol
 
-import numpy as np
-
-from autopilot.topics import BaroSample, BatterySample, GpsSample, ImuSample, MagSample
+from autopilot.hil_samples import battery_sample, gnss_fix, sensor_frame
+from autopilot.topics import BaroSample, BatterySample, GnssFix, ImuSample, MagSample
 from flightkit.addresses import LinkAddress
-from flightkit.frames import geodetic_to_ned
 from flightkit.transport import MavlinkUdp, mavlink
 
 log = logging.getLogger("autopilot.hil")
 
-_ACCEL_GYRO_BITS = 0x3F
-_MAG_BITS = 0x1C0
-_PRESSURE_ALT_BIT = 0x800
 _LOCKSTEP_FLAG = 1
 _UNUSED_CONTROLS = (0.0,) * 12  # HIL_ACTUATOR_CONTROLS channels 5-16
-_CELL_UNUSED = 65535  # BATTERY_STATUS voltages[] of a cell not present
 PLANT_SILENT_S = 5  # wall seconds without a frame before the autopilot says it is waiting for the plant
-ORIGIN_FIXES = 50
-"""3D fixes averaged into the origin (5 s at 10 Hz): one fix would put the whole local frame off by
-its noise (0.35 m per axis, 0.8 m vertically); the mean of 50 is off by a seventh of that."""
-
-
-@dataclass(frozen=True)
-class GeodeticOrigin:
-    """The local NED origin (home): the mean of the first :data:`ORIGIN_FIXES` 3D GPS fixes."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_m: float
 
 
 class FrameHandler(Protocol):
     """What the flight core offers the HIL link."""
 
-    def on_gps(self, gps: GpsSample) -> None:
-        """A GPS fix (NED around the origin) arrived; fuse it with the next IMU frame."""
+    def on_gps(self, fix: GnssFix) -> None:
+        """A GPS fix arrived; fuse it with the next IMU frame."""
 
     def on_imu_frame(
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
@@ -76,15 +57,11 @@ class HilLink:
         system_id: int,
         handler: FrameHandler,
         on_truth: Callable[[mavlink.MAVLink_hil_state_quaternion_message], None],
-        on_origin: Callable[[GeodeticOrigin], None],
     ) -> None:
         self.sim_address = sim_address
         self.system_id = system_id
         self.handler = handler
         self.on_truth = on_truth
-        self.on_origin = on_origin
-        self.origin: GeodeticOrigin | None = None
-        self._origin_fixes: list[tuple[float, float, float]] = []
         self.link: MavlinkUdp | None = None
         self.frames_run = 0
         self.frames_repeated = 0
@@ -153,29 +130,7 @@ class HilLink:
             self.handler.on_battery(battery_sample(msg, max(self._last_frame_us, 0)))
 
     def _on_gps(self, msg: mavlink.MAVLink_hil_gps_message) -> None:
-        lat_deg, lon_deg, alt_m = msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3
-        if self.origin is None:
-            if msg.fix_type < 3:
-                return
-            self._origin_fixes.append((lat_deg, lon_deg, alt_m))
-            if len(self._origin_fixes) < ORIGIN_FIXES:
-                return
-            self.origin = GeodeticOrigin(*np.mean(self._origin_fixes, axis=0).tolist())
-            log.info("origin (home) set at %.7f, %.7f, %.2f m AMSL (mean of %d fixes)",
-                     *dataclasses.astuple(self.origin), ORIGIN_FIXES)
-            self.on_origin(self.origin)
-        o = self.origin
-        self.handler.on_gps(
-            GpsSample(
-                time_us=msg.time_usec,
-                pos_ned_m=geodetic_to_ned(lat_deg, lon_deg, alt_m, o.lat_deg, o.lon_deg, o.alt_m),
-                vel_ned_mps=np.array([msg.vn, msg.ve, msg.vd]) * 0.01,
-                eph_m=msg.eph * 0.01,
-                epv_m=msg.epv * 0.01,
-                fix_type=msg.fix_type,
-                satellites=msg.satellites_visible,
-            )
-        )
+        self.handler.on_gps(gnss_fix(msg))
 
     def _on_sensor(self, msg: mavlink.MAVLink_hil_sensor_message, link: MavlinkUdp) -> None:
         t_us = msg.time_usec
@@ -186,15 +141,10 @@ class HilLink:
         if t_us < self._last_frame_us:
             log.warning("plant time went back from %d to %d us; following it", self._last_frame_us, t_us)
         self._last_frame_us = t_us
-        updated = msg.fields_updated
-        if updated & _ACCEL_GYRO_BITS != _ACCEL_GYRO_BITS:
+        frame = sensor_frame(msg)
+        if frame is None:
             return
-        imu = ImuSample(
-            t_us, np.array([msg.xacc, msg.yacc, msg.zacc]), np.array([msg.xgyro, msg.ygyro, msg.zgyro])
-        )
-        baro = BaroSample(t_us, msg.pressure_alt) if updated & _PRESSURE_ALT_BIT else None
-        mag = MagSample(t_us, np.array([msg.xmag, msg.ymag, msg.zmag])) if updated & _MAG_BITS else None
-        motors, armed = self.handler.on_imu_frame(imu, baro, mag)
+        motors, armed = self.handler.on_imu_frame(frame.imu, frame.baro, frame.mag)
         self.frames_run += 1
         mode = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0
         self._last_answer = mavlink.MAVLink_hil_actuator_controls_message(
@@ -202,17 +152,3 @@ class HilLink:
         )
         link.send(self._last_answer)
         self.handler.on_frame_answered(t_us)
-
-
-def battery_sample(msg: mavlink.MAVLink_battery_status_message, time_us: int) -> BatterySample:
-    """A BATTERY_STATUS as a sample: the pack voltage is the sum of the cells reported (MAVLink puts a
-    pack of unknown cells in ``voltages[0]``); -1 current or remaining means not reported."""
-    cells = [v for v in msg.voltages if v != _CELL_UNUSED]
-    return BatterySample(
-        time_us=time_us,
-        voltage_v=sum(cells) * 1e-3,
-        current_a=msg.current_battery * 1e-2 if msg.current_battery != -1 else float("nan"),
-        consumed_mah=float(msg.current_consumed) if msg.current_consumed != -1 else float("nan"),
-        remaining_frac=msg.battery_remaining * 1e-2 if msg.battery_remaining != -1 else None,
-        cells=len(cells),
-    )

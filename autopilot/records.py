@@ -12,13 +12,13 @@ from dataclasses import dataclass
 
 from autopilot.control.inner_loop import Motors
 from autopilot.control.interface import ControllerDiagnostics
-from autopilot.estimation.health import EkfValidity
+from autopilot.estimation.health import EkfHealth, EkfValidity
 from autopilot.navigation.arming import VehicleHealth
 from autopilot.topics import (
     AttitudeThrustSetpoint,
     BatterySample,
     EstimatedState,
-    GpsSample,
+    GnssFix,
     RateThrustSetpoint,
     ReferenceHorizon,
     TorqueThrustSetpoint,
@@ -92,7 +92,7 @@ class FlightRecord:
     armed: bool
     estimate: EstimateRecord
     health: VehicleHealth  # what the pre-arm checks and failsafes read this frame
-    gps: GpsSample | None  # the newest fix received
+    gps: GnssFix | None  # the newest fix received, geodetic as the receiver gave it
     reference: ReferenceHorizon | None  # sampled at the last 50 Hz step (rows as the controller reads)
     attitude_sp: AttitudeThrustSetpoint | None  # the position controller's output; None: not flying
     thrust_frac: float  # attitude_sp's thrust / the airframe's maximum (0 without a setpoint)
@@ -109,3 +109,13 @@ class FlightRecord:
             if d.name == name:
                 return d
         raise KeyError(name)
+
+
+@dataclass(frozen=True)
+class EstimatorReport:
+    """The estimator's health and its position variances (PX4: estimator_status), made on request
+    (:meth:`autopilot.flight.FlightCore.estimator_report`), not every frame."""
+
+    time_us: int
+    health: EkfHealth
+    pos_var_ned_m2: tuple[float, float, float]  # diagonal of the position covariance, NED (m²)

@@ -19,14 +19,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flightkit.airframe import Airframe
-from flightkit.frames import GRAVITY_MPS2, ned_to_geodetic
+from flightkit.frames import GRAVITY_MPS2, Vec3, ned_to_geodetic
+from flightkit.hil import HIL_SENSOR_ACCEL, HIL_SENSOR_BARO, HIL_SENSOR_GYRO, HIL_SENSOR_MAG
+from flightkit.home import GeodeticPoint
 from flightkit.simclock import USEC_PER_S, RateSchedule
 from sitl.battery import Battery, BatteryConfig, shaft_power_w
 from sitl.dynamics import MotorCommands, PlantState, QuadrotorModel
 from sitl.ground import HARD_LANDING_SPEED_MPS
-from sitl.hil_messages import UPDATED_ACCEL, UPDATED_BARO, UPDATED_GYRO, UPDATED_MAG, HilEncoder
+from sitl.hil_messages import HilEncoder
 from sitl.motor_failures import MotorFailure, MotorHealth
-from sitl.rotation import Vec3, ned_to_body
+from sitl.rotation import ned_to_body
 from sitl.sensors.baro import BaroConfig, Barometer, isa_density_ratio
 from sitl.sensors.gps import Gps, GpsConfig
 from sitl.sensors.imu import Imu, ImuConfig
@@ -36,13 +38,8 @@ from sitl.wind import Wind, WindConfig
 log = logging.getLogger("sitl.plant")
 
 
-@dataclass(frozen=True)
-class Home:
-    """The NED origin on the ground (degrees, metres AMSL)."""
-
-    lat_deg: float = 47.397742
-    lon_deg: float = 8.545594
-    alt_m: float = 488.0
+DEFAULT_HOME = GeodeticPoint(47.397742, 8.545594, 488.0)
+"""Where the vehicle stands at the start, on the ground (the NED origin of the plant's truth)."""
 
 
 @dataclass(frozen=True)
@@ -50,7 +47,7 @@ class PlantConfig:
     """Everything the plant is built from. ``airframe`` is the true (possibly scaled) one."""
 
     airframe: Airframe
-    home: Home = field(default_factory=Home)
+    home: GeodeticPoint = DEFAULT_HOME
     wind: WindConfig = field(default_factory=WindConfig)
     seed: int = 0
     physics_rate_hz: float = 1000.0
@@ -156,13 +153,13 @@ class Plant:
             imu = self.imu.sample(
                 ned_to_body(s.quat_wxyz, (accel_ned[0], accel_ned[1], accel_ned[2] - GRAVITY_MPS2)), rates_frd
             )
-        updated = UPDATED_ACCEL | UPDATED_GYRO
+        updated = HIL_SENSOR_ACCEL | HIL_SENSOR_GYRO
         if self._mag_due.due(t):
             self._mag_frd_gauss = self.mag.sample(s.quat_wxyz)
-            updated |= UPDATED_MAG
+            updated |= HIL_SENSOR_MAG
         if self._baro_due.due(t):
             self._baro = self.baro.sample(home.alt_m - s.pos_ned_m[2])
-            updated |= UPDATED_BARO
+            updated |= HIL_SENSOR_BARO
         if self.battery is not None and self._battery_due.due(t):
             packets.append(self.encoder.battery(self.battery.reading()))
         packets.append(self.encoder.sensor(t, imu, self._mag_frd_gauss, self._baro, updated))

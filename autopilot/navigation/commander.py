@@ -32,6 +32,7 @@ from autopilot.navigation.events import (
     ArmedChanged,
     CommandOutcome,
     Event,
+    HomeSet,
     ModeChanged,
     Result,
     Severity,
@@ -42,18 +43,17 @@ from autopilot.navigation.failure_detector import AttitudeFailure, FailureDetect
 from autopilot.navigation.geofence import Braking, Breach, FenceStatus, FenceZones, Geofence, zones_from_items
 from autopilot.navigation.land_detector import LandDetector, LandPhase
 from autopilot.navigation.launch_grid import PendingLaunch
-from autopilot.navigation.mission_executor import Home, MissionExecutor, MissionState, item_position_ned
+from autopilot.navigation.mission_executor import MissionExecutor, MissionState, item_position_ned
 from autopilot.navigation.modes import FlightMode
 from autopilot.navigation.offboard import OffboardSetpoint
-from autopilot.navigation.reference import MotionLimits, ReferenceQueue, SegmentKind, Vec3
+from autopilot.navigation.reference import MotionLimits, ReferenceQueue, SegmentKind
 from autopilot.paramspec import specs_of
 from autopilot.topics import EstimatedState, MissionItem, ReferenceHorizon
-from flightkit.frames import euler_from_quat, geodetic_to_ned
+from flightkit.frames import Vec3, euler_from_quat
+from flightkit.home import GeodeticPoint, Home
 
 _SPEED_SPEC = next(s for s in specs_of(NavigationConfig) if s.name == "MPC_XY_CRUISE")
 _TAKEOFF_SPEC = next(s for s in specs_of(NavigationConfig) if s.name == "MIS_TAKEOFF_ALT")
-HOME_NED: Vec3 = (0.0, 0.0, 0.0)
-"""Home in the local frame: the frame's origin is home (the mean of the first GPS fixes)."""
 
 
 class Commander:
@@ -69,7 +69,9 @@ class Commander:
         self._mission = MissionExecutor(config, self._queue, self._events.append, self._set_limits)
         self._mode = modes.LOITER
         self._armed = False
+        self._origin: GeodeticPoint | None = None
         self._home: Home | None = None
+        self._home_given = False  # set by DO_SET_HOME to a location: kept at arming and launch
         self._t_s = 0.0
         self._pos: Vec3 = (0.0, 0.0, 0.0)
         self._prearm_reasons: tuple[str, ...] = tuple(
@@ -109,14 +111,14 @@ class Commander:
         self._refresh_limits()
 
     def set_safety_config(self, config: SafetyConfig) -> None:
-        """New parameter values of the safety checks (battery, geofence)."""
+        """New parameter values of the safety checks (battery, geofence, failure detector)."""
         self._safety = config
         self._fence.config = config.geofence
 
     def set_fence(self, items: Sequence[MissionItem]) -> None:
         """The fence (the items of mission_type FENCE, as the mission server stores them); enforced from
-        the next update, placed around home once it is set. A list that is no fence is ignored, with
-        a warning."""
+        the next update, placed in the local frame once its origin is known. A list that is no fence
+        is ignored, with a warning."""
         self._fence_items = tuple(items)
         self._place_fence()
 
@@ -129,7 +131,7 @@ class Commander:
 
     def _place_fence(self) -> None:
         zones = FenceZones()
-        if self._home is not None and self._fence_items:
+        if self._origin is not None and self._fence_items:
             try:
                 zones = zones_from_items(self._fence_items, self._north_east_m)
             except ValueError as exc:
@@ -137,22 +139,60 @@ class Commander:
         self._fence.zones = zones
 
     def _north_east_m(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        assert self._home is not None
-        n, e, _ = geodetic_to_ned(lat_deg, lon_deg, self._home[2], *self._home)
+        """Local north, east (m) of a latitude/longitude (deg)."""
+        origin = self._origin
+        assert origin is not None
+        n, e, _ = origin.ned_of(lat_deg, lon_deg, origin.alt_m)
         return float(n), float(e)
 
-    def set_home(self, lat_deg: float, lon_deg: float, alt_m: float) -> None:
-        """Home (the NED origin): latitude, longitude (deg) and altitude (m AMSL)."""
-        if not all(math.isfinite(v) for v in (lat_deg, lon_deg, alt_m)):
-            raise ValueError("home must be finite")
-        self._home = (float(lat_deg), float(lon_deg), float(alt_m))
-        self._say(Severity.INFO, "Home position set")
+    @property
+    def _home_ned(self) -> Vec3:
+        """Home in the local frame (the frame's origin before there is a home): the geofence's limits
+        are measured from it."""
+        return self._home.ned_m if self._home is not None else (0.0, 0.0, 0.0)
+
+    def set_origin(self, origin: GeodeticPoint) -> None:
+        """Where the local NED frame's origin is on the earth (the estimator's, :mod:`autopilot.estimation.
+        origin`); its altitude may be refined as GPS averages. Home keeps its local position.
+
+        The first origin also gives the first home: horizontally the origin itself (the mean of the
+        fixes the vehicle stood still for, better than the estimate's first fix), vertically the
+        estimate. Arming sets it again from the estimate, converged by then."""
+        self._origin = origin
+        if self._home is None:
+            self._announce_home(Home.at(origin, (0.0, 0.0, self._pos[2])))
+        else:
+            self._home = Home.at(origin, self._home.ned_m)
         self._place_fence()
 
     @property
+    def origin(self) -> GeodeticPoint | None:
+        """The local frame's origin, or None before :meth:`set_origin`."""
+        return self._origin
+
+    @property
     def home(self) -> Home | None:
-        """(lat deg, lon deg, alt m AMSL), or None before :meth:`set_home`."""
+        """Home, or None before the first origin (:meth:`set_origin`). Set again at arming and at a
+        mission launch from the ground (PX4), or by :meth:`set_home`."""
         return self._home
+
+    def set_home(
+        self, lat_deg: float | None = None, lon_deg: float = math.nan, alt_m: float = math.nan
+    ) -> CommandOutcome:
+        """DO_SET_HOME: home here (``lat_deg`` None), or at a location (deg, m AMSL) that arming keeps."""
+        if self._origin is None:
+            return self._refuse("TEMPORARILY_REJECTED", "Home refused: no position yet")
+        if lat_deg is None:
+            self._home_given = False
+            self._set_home_here()
+            return ACCEPTED
+        finite = all(math.isfinite(v) for v in (lat_deg, lon_deg, alt_m))
+        if not finite or abs(lat_deg) > 90.0 or abs(lon_deg) > 180.0:
+            return self._refuse("DENIED", "Home refused: bad position")
+        self._home_given = True
+        north, east, down = (float(v) for v in self._origin.ned_of(lat_deg, lon_deg, alt_m))
+        self._announce_home(Home.at(self._origin, (north, east, down)))
+        return ACCEPTED
 
     def offboard_setpoint(self, sp: OffboardSetpoint) -> None:
         """The newest setpoint of an offboard stream (SET_POSITION_TARGET_*): followed in OFFBOARD from
@@ -161,7 +201,7 @@ class Commander:
         operator is told once per stream."""
         if self._fence.active and any(p is not None for p in sp.pos_ned_m):
             target = tuple(c if p is None else p for p, c in zip(sp.pos_ned_m, self._pos, strict=True))
-            outside = self._fence.violation(target, HOME_NED)  # type: ignore[arg-type]
+            outside = self._fence.violation(target, self._home_ned)  # type: ignore[arg-type]
             if outside is not None:
                 self.offboard_fence_drops += 1
                 if not self._fence_drop_told:
@@ -192,7 +232,7 @@ class Commander:
         p, v = state.pos_ned_m, state.vel_ned_mps
         self._pos = (float(p[0]), float(p[1]), float(p[2]))
         self._battery.update(health.battery_remaining_frac, self._armed, self._safety.battery)
-        outside = self._fence.violation(self._pos, HOME_NED)
+        outside = self._fence.violation(self._pos, self._home_ned)
         self._prearm_reasons = tuple(prearm_failures(
             health, self._home is not None, self._battery.warning, outside[0] if outside else None
         ))
@@ -203,7 +243,8 @@ class Commander:
         if self._armed:
             roll, pitch, _ = euler_from_quat(state.quat_wxyz)
             attitude_failure = self._failure_detector.update(t_s, roll, pitch, self._safety.failure_detector)
-        height_m = -self._pos[2] if health.ekf_healthy else math.nan
+        home = self._home
+        height_m = home.height_above_m(self._pos[2]) if health.ekf_healthy and home is not None else math.nan
         was_landed = self._detector.landed
         self._detector.update(
             time_us, float(v[2]), math.hypot(float(v[0]), float(v[1])), height_m, thrust_fraction
@@ -317,6 +358,8 @@ class Commander:
         self._armed = True
         self._events.append(ArmedChanged(True))
         self._say(Severity.INFO, "Armed")
+        if not self._home_given:
+            self._set_home_here()
         self._detector.reset()
         self._auto_disarm.armed()
         self._failure_detector.reset()
@@ -373,8 +416,6 @@ class Commander:
             return self._refuse("DENIED", "Mode refused: no mission")
         if mode in (modes.LAND, modes.RTL) and (not self._armed or self._detector.landed):
             return self._refuse("TEMPORARILY_REJECTED", f"{mode.name} refused: not in air")
-        if mode == modes.RTL and self._home is None:
-            return self._refuse("TEMPORARILY_REJECTED", "RTL refused: no home position")
         if not self._armed:
             self._set_mode(mode)
         elif mode == modes.TAKEOFF:
@@ -432,8 +473,8 @@ class Commander:
 
         The vehicle holds in AUTO.LOITER, or stays in OFFBOARD if it is in OFFBOARD.
         """
-        if self._home is None:
-            return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: no home position")
+        if self._origin is None:
+            return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: no position yet")
         if not self._armed or self._detector.landed:
             return self._refuse("TEMPORARILY_REJECTED", "Reposition refused: not in air")
         if self._failsafes.estimator:
@@ -446,10 +487,11 @@ class Commander:
             return refused
         stop = self._queue.brake(self._t_s, self._limits)
         x, y, z = stop.end_ned
+        origin = self._origin
         if math.isfinite(lat_deg) and math.isfinite(lon_deg):
-            x, y, _ = (float(c) for c in geodetic_to_ned(lat_deg, lon_deg, 0.0, *self._home))
+            x, y, _ = (float(c) for c in origin.ned_of(lat_deg, lon_deg, origin.alt_m))
         if math.isfinite(alt_m):
-            z = -(alt_m - self._home[2])
+            z = -(alt_m - origin.alt_m)
         self._queue.extend(maneuvers.goto(stop.end_ned, (x, y, z), stop.end_s, self._limits))
         if self._mode != modes.OFFBOARD:
             self._set_mode(modes.LOITER)
@@ -461,15 +503,17 @@ class Commander:
         """Why a reposition to (lat, lon deg, alt m AMSL; NaN: where the vehicle is) would leave the
         geofence: its target outside, or its straight way there leaving it (from inside; a vehicle
         outside may always head back in)."""
-        if not self._fence.active or self._home is None:
+        origin = self._origin
+        if not self._fence.active or origin is None:
             return None
         x, y, z = self._pos
         if math.isfinite(lat_deg) and math.isfinite(lon_deg):
             x, y = self._north_east_m(lat_deg, lon_deg)
         if math.isfinite(alt_m):
-            z = -(alt_m - self._home[2])
-        start_inside = self._fence.violation(self._pos, HOME_NED) is None
-        hit = self._fence.path_violation([self._pos, (x, y, z)] if start_inside else [(x, y, z)], HOME_NED)
+            z = -(alt_m - origin.alt_m)
+        home = self._home_ned
+        start_inside = self._fence.violation(self._pos, home) is None
+        hit = self._fence.path_violation([self._pos, (x, y, z)] if start_inside else [(x, y, z)], home)
         if hit is None:
             return None
         return self._refuse("DENIED", f"Reposition refused: the way there leaves the geofence ({hit[1]})")
@@ -508,6 +552,21 @@ class Commander:
 
     def _say(self, severity: Severity, text: str) -> None:
         self._events.append(StatusText(severity, text))
+
+    @property
+    def _home_down_m(self) -> float:
+        """Home's local down coordinate (m); the armed vehicle always has a home."""
+        return self._home.down_m if self._home is not None else 0.0
+
+    def _set_home_here(self) -> None:
+        """Home at the estimated position now (PX4: from the vehicle's own estimate)."""
+        assert self._origin is not None
+        self._announce_home(Home.at(self._origin, self._pos))
+
+    def _announce_home(self, home: Home) -> None:
+        self._home = home
+        self._events.append(HomeSet(home))
+        self._say(Severity.INFO, "Home position set")
 
     @staticmethod
     def _refuse(result: Result, reason: str) -> CommandOutcome:
@@ -558,7 +617,8 @@ class Commander:
     def _launch_takeoff(self, height_m: float) -> None:
         """Climb from the ground: in AUTO.TAKEOFF, or in OFFBOARD when the vehicle is in OFFBOARD."""
         self._queue.reset_hold(self._pos, self._t_s)
-        self._queue.extend(maneuvers.takeoff(self._pos, height_m, self._t_s, self._limits))
+        climb = maneuvers.takeoff(self._pos, self._home_down_m - height_m, self._t_s, self._limits)
+        self._queue.extend(climb)
         if self._mode == modes.OFFBOARD:
             self._guided_climb = True
             if self._offboard_signal:  # the stream's setpoint so far does not undo the climb
@@ -576,6 +636,8 @@ class Commander:
             self._pending_launch = None
         elif pending.due(t_s):
             self._pending_launch = None
+            if not self._home_given:  # home where the climb starts: the same for every start in the cell
+                self._set_home_here()
             self._launch_mission(pending.index, on_grid=False)
         else:
             self._hold_where_estimated(t_s, state)
@@ -604,7 +666,8 @@ class Commander:
             start_ned, start_s = stop.end_ned, stop.end_s
         self._set_mode(modes.MISSION)
         self._mission.set_current(index)
-        self._mission.start(start_s, start_ned, on_ground, self._home or (0.0, 0.0, 0.0), self._limits)
+        assert self._origin is not None and self._home is not None  # armed: both known
+        self._mission.start(start_s, start_ned, on_ground, self._origin, self._home, self._limits)
 
     def _enter_hold(self, mode: FlightMode) -> None:
         self._queue.brake(self._t_s, self._limits)
@@ -612,12 +675,16 @@ class Commander:
 
     def _enter_land(self) -> None:
         stop = self._queue.brake(self._t_s, self._limits)
-        self._queue.extend(maneuvers.land(stop.end_ned, stop.end_s, self._limits, self._config))
+        self._queue.extend(
+            maneuvers.land(stop.end_ned, stop.end_s, self._limits, self._config, self._home_down_m)
+        )
         self._set_mode(modes.LAND)
 
     def _enter_rtl(self) -> None:
         stop = self._queue.brake(self._t_s, self._limits)
-        self._queue.extend(maneuvers.return_to_launch(stop.end_ned, stop.end_s, self._limits, self._config))
+        self._queue.extend(
+            maneuvers.return_to_launch(stop.end_ned, stop.end_s, self._limits, self._config, self._home_ned)
+        )
         self._set_mode(modes.RTL)
 
     def _disarm(self, why: str) -> None:
@@ -638,7 +705,8 @@ class Commander:
             v = state.vel_ned_mps
             lim = self._limits
             braking = Braking(lim.acc_xy_mps2, lim.jerk_xy_mps3, lim.acc_down_mps2, lim.jerk_z_mps3)
-            breach = self._fence.check(self._pos, (float(v[0]), float(v[1]), float(v[2])), HOME_NED, braking)
+            velocity = (float(v[0]), float(v[1]), float(v[2]))
+            breach = self._fence.check(self._pos, velocity, self._home_ned, braking)
         status = self._fence_status
         if breach is not None and self._fence_breach is None:
             status = FenceStatus(True, status.breach_count + 1, breach.breach_type, time_us)
@@ -648,7 +716,7 @@ class Commander:
 
     def _mission_fence_refusal(self, first: int) -> CommandOutcome | None:
         """Why flying the mission from item index ``first`` would leave the geofence, or None."""
-        if not self._fence.active or self._home is None:
+        if not self._fence.active or self._origin is None or self._home is None:
             return None
         points: list[Vec3] = [self._pos]
         seqs: list[int] = [-1]
@@ -656,7 +724,7 @@ class Commander:
             for point in self._item_path(item, points[-1]):
                 points.append(point)
                 seqs.append(item.seq)
-        hit = self._fence.path_violation(points, HOME_NED)
+        hit = self._fence.path_violation(points, self._home.ned_m)
         if hit is None:
             return None
         leg, what = hit
@@ -670,19 +738,20 @@ class Commander:
         """The corners a mission item flies through from ``prev`` (NED m): as the mission executor flies
         them, a takeoff climbs then moves over its point, a landing moves over its point then
         descends, a return climbs to RTL_RETURN_ALT (if lower), flies home and descends."""
-        assert self._home is not None
+        origin, home = self._origin, self._home
+        assert origin is not None and home is not None
         command = item.command
         if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            z = min(prev[2], -self._config.return_alt_m)
-            return [(prev[0], prev[1], z), (HOME_NED[0], HOME_NED[1], z), HOME_NED]
+            z = min(prev[2], home.down_m - self._config.return_alt_m)
+            return [(prev[0], prev[1], z), (home.north_m, home.east_m, z), home.ned_m]
         if command not in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME,
                            mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LAND):
             return []
-        target = item_position_ned(item, prev, self._home)
+        target = item_position_ned(item, prev, origin, home)
         if command == mavlink.MAV_CMD_NAV_TAKEOFF:
             return [(prev[0], prev[1], target[2]), target]
         if command == mavlink.MAV_CMD_NAV_LAND:
-            return [(target[0], target[1], prev[2]), (target[0], target[1], HOME_NED[2])]
+            return [(target[0], target[1], prev[2]), (target[0], target[1], home.down_m)]
         return [target]
 
     def _check_failsafes(self, health: VehicleHealth, attitude_failure: AttitudeFailure | None) -> None:
@@ -746,7 +815,7 @@ class Commander:
         if not self._armed or self._guided_climb or sp is None or not self._offboard_signal:
             return
         if self._on_ground:
-            height_m = sp.climb_height_m()
+            height_m = sp.climb_height_m(self._home_down_m)
             if height_m is not None and sp != f.followed:  # a failed climb is not retried
                 self._launch_takeoff(height_m)
                 f.climb_launched = True

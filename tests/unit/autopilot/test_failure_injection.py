@@ -24,7 +24,7 @@ from autopilot.failure_injection import (
     SensorFailures,
 )
 from autopilot.services.commands import CommandRequest
-from autopilot.topics import BaroSample, GpsSample, ImuSample, MagSample
+from autopilot.topics import BaroSample, GnssFix, ImuSample, MagSample
 from flightkit.transport import mavlink
 
 
@@ -34,7 +34,7 @@ def imu(t_us: int, value: float) -> ImuSample:
 
 def test_without_failures_every_sample_passes_untouched() -> None:
     f = SensorFailures()
-    gps = GpsSample(0, np.zeros(3), np.zeros(3), 0.5, 0.8, 3, 12)
+    gps = GnssFix(0, 47.4, 8.5, 488.0, np.zeros(3), 0.5, 0.8, 3, 12)
     samples = (imu(0, 1.0), BaroSample(0, 488.0), MagSample(0, np.ones(3)))
     assert f.gps(gps) is gps
     assert f.imu(samples[0]) is samples[0]
@@ -44,7 +44,7 @@ def test_without_failures_every_sample_passes_untouched() -> None:
 
 def test_gps_off_keeps_every_fix_until_repaired() -> None:
     f = SensorFailures()
-    gps = GpsSample(0, np.zeros(3), np.zeros(3), 0.5, 0.8, 3, 12)
+    gps = GnssFix(0, 47.4, 8.5, 488.0, np.zeros(3), 0.5, 0.8, 3, 12)
     f.inject(GPS, OFF)
     assert f.gps(gps) is None
     f.inject(GPS, OK)
