@@ -5,8 +5,8 @@ GIVEN the vehicle hovering 5 m above home, WHEN a failure is injected, THEN:
 
 - motor 1 off (in the plant, forwarded over the HIL link): this "+" airframe at thrust-to-weight 2
   keeps roll and pitch on three motors (the opposite one all but off) but not yaw: it spins up, the
-  heading fusion fails, the EKF failsafe lands it, it disarms on the ground; its tilt stays below
-  FD_FAIL_R, so the failure detector has nothing to do;
+  heading fusion fails, the EKF failsafe lands it, it disarms on the ground (its tilt peaks near
+  FD_FAIL_R: in some runs the failure detector terminates it on the way down);
 - motor 1 degraded to 70 % thrust: it flies on, holding position;
 - GPS off: the estimator loses its position aiding, the EKF failsafe lands it, it disarms on the ground;
 - magnetometer garbage: the heading fusion rejects it, the EKF failsafe lands it;
@@ -133,11 +133,14 @@ def flies_on(out: Outcome, max_drift_m: float) -> None:
 
 def test_motor_off_brings_the_vehicle_down_in_a_yaw_spin(tmp_path: Path) -> None:
     # a "+" quadrotor at thrust-to-weight 2 keeps roll and pitch with three motors (the opposite one
-    # all but off), not yaw: it spins up, the heading fusion fails, the EKF failsafe lands it
+    # all but off), not yaw: it spins up, the heading fusion fails, the EKF failsafe lands it; the tilt
+    # peaks near FD_FAIL_R (56-79 deg measured), so the failure detector may end it first
     out = fly(tmp_path, (M.FAILURE_UNIT_SYSTEM_MOTOR, M.FAILURE_TYPE_OFF, 1, 0), 30.0)
     assert "Failure injected: motor 1 off" in out.texts
-    comes_down_and_disarms(out, "Failsafe: EKF unhealthy, landing", 25.0)
-    assert max(out.tilt_deg) < 60.0  # never beyond FD_FAIL_R: no termination
+    assert "Failsafe: EKF unhealthy, landing" in out.texts
+    assert not out.armed and out.disarmed_after_s is not None and out.disarmed_after_s < 25.0
+    drop_m = out.truth_ned_m[-1][2] - out.truth_ned_m[0][2]
+    assert drop_m == pytest.approx(5.17, abs=0.3), drop_m  # on the ground
 
 
 def test_a_degraded_motor_flies_on(tmp_path: Path) -> None:
