@@ -16,6 +16,7 @@ from autopilot.command_handlers import FlightCommands
 from autopilot.control.inner_loop import Motors
 from autopilot.control.registry import CONTROL_CONFIGS
 from autopilot.estimation.config import EkfConfig
+from autopilot.failure_injection import FailureCommands, FailureInjectionConfig, SensorFailures
 from autopilot.flight import FlightCore
 from autopilot.hil import HilLink
 from autopilot.navigation.config import CONFIG_CLASSES as NAVIGATION_CONFIGS
@@ -41,7 +42,7 @@ from autopilot.services.params import ParamServer, ParamStore
 from autopilot.services.statustext import StatusText
 from autopilot.services.streams import StreamScheduler
 from autopilot.telemetry import Telemetry
-from autopilot.topics import BaroSample, GnssFix, ImuSample, MagSample
+from autopilot.topics import BaroSample, BatterySample, GnssFix, ImuSample, MagSample
 from flightkit.airframe import load_airframe
 from flightkit.cli import READY_MARKER
 from flightkit.controllers import controller_info
@@ -49,7 +50,9 @@ from flightkit.transport import mavlink
 
 log = logging.getLogger("autopilot")
 
-CONFIG_CLASSES = (*NAVIGATION_CONFIGS, *CONTROL_CONFIGS, EkfConfig, FailsafeConfig, OffboardConfig)
+CONFIG_CLASSES = (
+    *NAVIGATION_CONFIGS, *CONTROL_CONFIGS, EkfConfig, FailsafeConfig, OffboardConfig, FailureInjectionConfig
+)
 """Every config dataclass whose fields are parameters, in the order the parameter list shows them."""
 
 HEARTBEAT_PERIOD_S = 1.0
@@ -76,10 +79,17 @@ class Autopilot:
         )
         self.streams = StreamScheduler(links)
         self.telemetry = Telemetry(self.core, links)
+        self.sensor_failures = SensorFailures()
+        self.plant: HilLink | None = None
+        """The HIL link, once :func:`run` has opened it (motor failures are forwarded over it)."""
         self._wire(opts)
 
     def _wire(self, opts: argparse.Namespace) -> None:
         FlightCommands(self.commander).register(self.commands)
+        FailureCommands(
+            lambda: self.params.get("SYS_FAILURE_EN") == 1, self.sensor_failures,
+            lambda *failure: self.plant is not None and self.plant.forward_motor_failure(*failure), self.text,
+        ).register(self.commands)
         self.telemetry.register(self.streams)
         self.streams.add(
             mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, self.mission_server.mission_current_message, 1.0
@@ -92,6 +102,8 @@ class Autopilot:
         self.params.add_listener(lambda name, value: self.core.apply_parameters(self.params.values(), name))
         self.missions.add_listener(MissionType.MISSION, lambda items: self.commander.set_mission(list(items)))
         self.commander.set_mission(list(self.missions.items(MissionType.MISSION)))
+        self.missions.add_listener(MissionType.FENCE, self.commander.set_fence)
+        self.commander.set_fence(self.missions.items(MissionType.FENCE))
         self.core.on_events = self._on_events
 
     def _on_events(self, events: list[Event]) -> None:
@@ -127,16 +139,22 @@ class Autopilot:
     # -- hil.FrameHandler ----------------------------------------------------------------------------
 
     def on_gps(self, fix: GnssFix) -> None:
-        """A GPS fix for the flight core."""
-        self.core.on_gps(fix)
+        """A GPS fix for the flight core (unless an injected failure keeps it)."""
+        if (kept := self.sensor_failures.gps(fix)) is not None:
+            self.core.on_gps(kept)
 
     def on_imu_frame(
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
     ) -> tuple[Motors, bool]:
-        """The flight core's frame, with the link state as it is now."""
-        core = self.core
+        """The flight core's frame, with the link state as it is now and its sensors through the
+        injected failures."""
+        core, f = self.core, self.sensor_failures
         core.set_link_state(gcs_link_ok=self.gcs_link_ok(), offboard_signal_ok=self.offboard.signal_ok())
-        return core.on_imu_frame(imu, baro, mag)
+        return core.on_imu_frame(f.imu(imu), f.baro(baro), f.mag(mag))
+
+    def on_battery(self, battery: BatterySample) -> None:
+        """The plant's pack for the flight core."""
+        self.core.on_battery(battery)
 
     def on_frame_answered(self, time_us: int) -> None:
         """The telemetry streams due now."""
@@ -174,6 +192,7 @@ async def run(opts: argparse.Namespace) -> None:
     app = Autopilot(opts, links)
     hil = HilLink(opts.sim, opts.sysid, app, app.on_truth)
     await hil.open()
+    app.plant = hil
     heartbeat = asyncio.create_task(app.heartbeat_loop())
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()

@@ -39,13 +39,19 @@ from autopilot.estimation.ekf import NavigationEkf
 from autopilot.estimation.origin import LocalOrigin
 from autopilot.navigation.arming import VehicleHealth
 from autopilot.navigation.commander import Commander
-from autopilot.navigation.config import LandDetectorConfig, NavigationConfig
+from autopilot.navigation.config import (
+    SAFETY_CONFIG_CLASSES,
+    LandDetectorConfig,
+    NavigationConfig,
+    SafetyConfig,
+)
 from autopilot.navigation.events import Event
 from autopilot.paramspec import config_from_values, specs_of
 from autopilot.records import EstimateRecord, EstimatorReport, FlightRecord
 from autopilot.topics import (
     AttitudeThrustSetpoint,
     BaroSample,
+    BatterySample,
     EstimatedState,
     GnssFix,
     GpsSample,
@@ -64,6 +70,7 @@ log = logging.getLogger("autopilot.flight")
 SENSOR_TIMEOUT_US = 1_000_000  # a sensor silent this long (sim time) counts as missing
 _CONTROL_PARAMS = {spec.name for cls in CONTROL_CONFIGS for spec in specs_of(cls)}
 _NAVIGATION_PARAMS = {spec.name for cls in (NavigationConfig, LandDetectorConfig) for spec in specs_of(cls)}
+_SAFETY_PARAMS = {spec.name for cls in SAFETY_CONFIG_CLASSES for spec in specs_of(cls)}
 
 _MOTORS_OFF: Motors = (0.0, 0.0, 0.0, 0.0)
 
@@ -91,6 +98,7 @@ class FlightCore:
         self.commander = Commander(
             config_from_values(NavigationConfig, values), config_from_values(LandDetectorConfig, values)
         )
+        self.commander.set_safety_config(SafetyConfig.from_values(values))
         self.on_events: Callable[[list[Event]], None] = lambda events: None
         self._gcs_link_ok = True
         self._offboard_signal_ok = False
@@ -101,6 +109,7 @@ class FlightCore:
         self._torque_sp: TorqueThrustSetpoint | None = None
         self._motors: Motors = _MOTORS_OFF
         self._last_fix: GnssFix | None = None
+        self._battery: BatterySample | None = None
         self._pending_gps: GpsSample | None = None
         self._last_baro_us = self._last_mag_us = -SENSOR_TIMEOUT_US
         self._position_schedule = RateSchedule(POSITION_RATE_HZ)
@@ -130,6 +139,12 @@ class FlightCore:
             if active is not previous_active:  # CTRL_TYPE: bumpless take-over from the last command
                 self._take_over(active, position=True, vehicle=active.vehicle is not previous_active.vehicle)
                 log.info("controller: %s", active.name)
+        elif changed in _SAFETY_PARAMS:
+            self.commander.set_safety_config(SafetyConfig.from_values(values))
+
+    def on_battery(self, battery: BatterySample) -> None:
+        """Keep the pack's newest numbers (the commander reads the charge at its next update)."""
+        self._battery = battery
 
     def on_gps(self, fix: GnssFix) -> None:
         """Place a GPS fix in the local frame (once the origin is known) for the next IMU frame."""
@@ -237,8 +252,9 @@ class FlightCore:
         fix = self._last_fix
         gps_ok = fix is not None and fix.fix_type >= 3 and t - fix.time_us < SENSOR_TIMEOUT_US
         sensors_ok = t - self._last_baro_us < SENSOR_TIMEOUT_US and t - self._last_mag_us < SENSOR_TIMEOUT_US
+        battery = self._battery.remaining_frac if self._battery is not None else None
         return VehicleHealth(  # valid = EKF healthy
-            state.valid, gps_ok, sensors_ok, self._gcs_link_ok, self._offboard_signal_ok
+            state.valid, gps_ok, sensors_ok, self._gcs_link_ok, self._offboard_signal_ok, battery
         )
 
     def _position_step(self, t_us: int, state: EstimatedState, health: VehicleHealth) -> None:
@@ -293,4 +309,5 @@ class FlightCore:
             motors=self._motors,
             controller=frame.controller,
             diagnostics=frame.diagnostics,
+            battery=self._battery,
         )

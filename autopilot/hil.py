@@ -8,6 +8,7 @@ with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``; o
 handler do the frame's remaining work (telemetry), while the plant already computes the next frame.
 A re-sent frame (same ``time_usec``) is answered with the same controls and not run again.
 HIL_STATE_QUATERNION (truth) is passed on for relaying only; it never reaches the estimator.
+BATTERY_STATUS (the plant's pack monitor) becomes a :class:`~autopilot.topics.BatterySample`.
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ import logging
 from collections.abc import Callable
 from typing import Protocol
 
-from autopilot.hil_samples import gnss_fix, sensor_frame
-from autopilot.topics import BaroSample, GnssFix, ImuSample, MagSample
+from autopilot.hil_samples import battery_sample, gnss_fix, sensor_frame
+from autopilot.topics import BaroSample, BatterySample, GnssFix, ImuSample, MagSample
 from flightkit.addresses import LinkAddress
 from flightkit.transport import MavlinkUdp, mavlink
 
@@ -42,6 +43,9 @@ class FrameHandler(Protocol):
 
     def on_frame_answered(self, time_us: int) -> None:
         """The frame at ``time_us`` is answered: do what the plant need not wait for."""
+
+    def on_battery(self, battery: BatterySample) -> None:
+        """The plant's pack reported its numbers."""
 
 
 class HilLink:
@@ -103,6 +107,17 @@ class HilLink:
                 what = "no frame yet" if frames == 0 else f"no frame for {silent_s} s"
                 log.warning("waiting for the plant at %s: %s (is sitl running?)", self.sim_address, what)
 
+    def forward_motor_failure(self, failure_type: int, motor: int, thrust_frac: float) -> bool:
+        """Send the plant a motor failure (COMMAND_LONG MAV_CMD_INJECT_FAILURE, unit motor; ``motor``
+        1–4, 0 all; ``thrust_frac`` for type WRONG); False before the plant has sent a frame."""
+        if self.link is None or self._last_frame_us < 0:
+            return False
+        self.link.mav.command_long_send(
+            self.system_id, 1, mavlink.MAV_CMD_INJECT_FAILURE, 0,
+            mavlink.FAILURE_UNIT_SYSTEM_MOTOR, failure_type, motor, thrust_frac, 0, 0, 0,
+        )
+        return True
+
     def _on_message(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:
         kind = msg.get_type()
         if kind == "HIL_SENSOR":
@@ -111,6 +126,8 @@ class HilLink:
             self._on_gps(msg)
         elif kind == "HIL_STATE_QUATERNION":
             self.on_truth(msg)
+        elif kind == "BATTERY_STATUS":
+            self.handler.on_battery(battery_sample(msg, max(self._last_frame_us, 0)))
 
     def _on_gps(self, msg: mavlink.MAVLink_hil_gps_message) -> None:
         self.handler.on_gps(gnss_fix(msg))

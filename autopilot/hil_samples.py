@@ -1,8 +1,8 @@
 """The plant's HIL messages as :mod:`autopilot.topics` samples (shared/CONTRACT.md "Plant ⇄ autopilot").
 
-The one decoding of HIL_SENSOR and HIL_GPS: the HIL link (:mod:`autopilot.hil`) uses it on what
-arrives over UDP, and anything that runs the flight core on the plant's frames in process (the
-benchmarks) uses it on the same packets, so both see the same samples.
+The one decoding of HIL_SENSOR, HIL_GPS and BATTERY_STATUS: the HIL link (:mod:`autopilot.hil`) uses
+it on what arrives over UDP, and anything that runs the flight core on the plant's frames in process
+(the benchmarks) uses it on the same packets, so both see the same samples.
 """
 
 from __future__ import annotations
@@ -11,11 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.topics import BaroSample, GnssFix, ImuSample, MagSample
+from autopilot.topics import BaroSample, BatterySample, GnssFix, ImuSample, MagSample
 from flightkit.hil import HIL_SENSOR_ACCEL, HIL_SENSOR_GYRO, HIL_SENSOR_MAG
 from flightkit.transport import mavlink
 
 _IMU_BITS = HIL_SENSOR_ACCEL | HIL_SENSOR_GYRO
+_CELL_UNUSED = 65535  # BATTERY_STATUS voltages[] of a cell not present
 
 
 @dataclass(frozen=True)
@@ -54,4 +55,18 @@ def gnss_fix(msg: mavlink.MAVLink_hil_gps_message) -> GnssFix:
         epv_m=msg.epv * 0.01,
         fix_type=msg.fix_type,
         satellites=msg.satellites_visible,
+    )
+
+
+def battery_sample(msg: mavlink.MAVLink_battery_status_message, time_us: int) -> BatterySample:
+    """A BATTERY_STATUS as a sample: the pack voltage is the sum of the cells reported (MAVLink puts a
+    pack of unknown cells in ``voltages[0]``); -1 current or remaining means not reported."""
+    cells = [v for v in msg.voltages if v != _CELL_UNUSED]
+    return BatterySample(
+        time_us=time_us,
+        voltage_v=sum(cells) * 1e-3,
+        current_a=msg.current_battery * 1e-2 if msg.current_battery != -1 else float("nan"),
+        consumed_mah=float(msg.current_consumed) if msg.current_consumed != -1 else float("nan"),
+        remaining_frac=msg.battery_remaining * 1e-2 if msg.battery_remaining != -1 else None,
+        cells=len(cells),
     )

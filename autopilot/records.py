@@ -16,6 +16,7 @@ from autopilot.estimation.health import EkfHealth, EkfValidity
 from autopilot.navigation.arming import VehicleHealth
 from autopilot.topics import (
     AttitudeThrustSetpoint,
+    BatterySample,
     EstimatedState,
     GnssFix,
     RateThrustSetpoint,
@@ -100,6 +101,7 @@ class FlightRecord:
     motors: Motors  # normalised 0…1, motors 1–4
     controller: str  # the flightkit.controllers name CTRL_TYPE selects
     diagnostics: tuple[ControllerDiagnostics, ...]  # every registered controller, in CTRL_TYPE order
+    battery: BatterySample | None = None  # the plant's pack, newest reading; None: no battery reports
 
     def diagnostics_of(self, name: str) -> ControllerDiagnostics:
         """The diagnostics of controller ``name`` (KeyError if it is not registered)."""
