@@ -13,6 +13,7 @@ from pathlib import Path
 from flightkit.addresses import AddressError, LinkAddress, parse_host_port, parse_link
 from flightkit.cli import OneLineArgumentParser, fail, setup_logging
 from flightkit.controllers import DEFAULT_CONTROLLER, controller_names
+from flightkit.param_file import ParamFileError, read_param_file
 
 
 def _sim_address(text: str) -> LinkAddress:
@@ -50,6 +51,9 @@ def build_parser() -> OneLineArgumentParser:
     p.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (default 1)")
     p.add_argument("--state-dir", type=Path, default=Path("autopilot-state"),
                    help="where parameters and the mission persist (default ./autopilot-state)")
+    p.add_argument("--params", type=Path, metavar="FILE",
+                   help="set these parameters at start (QGroundControl .params or MAVProxy NAME VALUE lines; "
+                   "over the stored values, saved like a parameter set; --controller wins over CTRL_TYPE)")
     p.add_argument("--verbose", action="store_true", help="debug logging")
     return p
 
@@ -59,12 +63,16 @@ def main(argv: list[str] | None = None) -> None:
     opts = build_parser().parse_args(argv)
     opts.gcs = opts.gcs or [_out_link("udpout:127.0.0.1:14550")]
     opts.api = opts.api or [_out_link("udpout:127.0.0.1:14540")]
+    try:
+        opts.param_values = read_param_file(opts.params) if opts.params is not None else {}
+    except ParamFileError as exc:
+        fail("autopilot", str(exc))
     setup_logging("autopilot", opts.verbose)
     from autopilot.app import run  # the heavy imports only once the command line is good
 
     try:
         asyncio.run(run(opts))
-    except AddressError as exc:
+    except (AddressError, ParamFileError) as exc:
         fail("autopilot", str(exc))
     except KeyboardInterrupt:
         pass

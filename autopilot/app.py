@@ -11,6 +11,8 @@ import argparse
 import asyncio
 import logging
 import signal
+from collections.abc import Mapping
+from pathlib import Path
 
 from autopilot.command_handlers import FlightCommands
 from autopilot.control.inner_loop import Motors
@@ -46,6 +48,7 @@ from autopilot.topics import BaroSample, BatterySample, GnssFix, ImuSample, MagS
 from flightkit.airframe import load_airframe
 from flightkit.cli import READY_MARKER
 from flightkit.controllers import controller_info
+from flightkit.param_file import ParamFileError
 from flightkit.transport import mavlink
 
 log = logging.getLogger("autopilot")
@@ -66,6 +69,7 @@ class Autopilot:
         self.text = StatusText(links)
         specs = [spec for cls in CONFIG_CLASSES for spec in specs_of(cls)]
         self.params = ParamStore(specs, opts.state_dir)
+        self._set_from_file(opts.params, opts.param_values)
         self.params.set("CTRL_TYPE", controller_info(opts.controller).ctrl_type)
         self.param_server = ParamServer(links, self.params, self.text)
         self.core = FlightCore(self.params.values(), load_airframe())
@@ -83,6 +87,16 @@ class Autopilot:
         self.plant: HilLink | None = None
         """The HIL link, once :func:`run` has opened it (motor failures are forwarded over it)."""
         self._wire(opts)
+
+    def _set_from_file(self, path: Path | None, values: Mapping[str, float]) -> None:
+        """Set the values of ``--params FILE``; ParamFileError names the first one the vehicle refuses."""
+        for name, value in values.items():
+            reason = self.params.refusal(name, value)
+            if reason is not None:
+                raise ParamFileError(f"{path}: {reason}")
+            self.params.set(name, value)
+        if values:
+            log.info("%d parameters set from %s", len(values), path)
 
     def _wire(self, opts: argparse.Namespace) -> None:
         FlightCommands(self.commander).register(self.commands)

@@ -33,7 +33,8 @@ async def linked_autopilot() -> AsyncIterator[tuple[Autopilot, GroundStation]]:
     gcs = await GroundStation.open()
     links = await LinkSet.open([LinkAddress("udpout", "127.0.0.1", gcs.port)])
     try:
-        yield Autopilot(argparse.Namespace(state_dir=None, controller="mpc"), links), gcs
+        opts = argparse.Namespace(state_dir=None, controller="mpc", params=None, param_values={})
+        yield Autopilot(opts, links), gcs
     finally:
         links.close()
         gcs.close()
