@@ -17,6 +17,11 @@ def _specs() -> tuple[ParamSpec, ...]:
     return tuple(spec for cls in CONFIG_CLASSES for spec in specs_of(cls))
 
 
+def param_spec(name: str) -> ParamSpec | None:
+    """The autopilot's spec of parameter ``name`` (range, type, unit), or None if it has none."""
+    return next((spec for spec in _specs() if spec.name == name), None)
+
+
 def param_refusal(name: str, value: float) -> str | None:
     """Why the autopilot would refuse ``name = value`` (unknown name, out of range, not an integer),
     or None if it takes it."""
