@@ -12,11 +12,11 @@ the study lives in ``OUT/study.db`` and a rerun continues it up to ``--trials``)
 Each trial has two objectives, both means over its flights and both on truth or on what the
 controller commanded, never on the estimate: the straight-leg cross-track RMSE (m) and the
 roll/pitch rate RMS on the straight legs (°/s, the control activity). A flight that is not ``ok``
-scores :data:`FAILED_RMSE_M` and :data:`FAILED_RATE_DPS`. optuna's multi-objective TPE (seeded)
-searches the front of the two, so each controller has a front, not a point. For each weight ``w`` of
-``--weights`` the trial of least ``rmse + w × rate`` is written as ``bench/tuned/<controller>-w<w>.params``
-(QGroundControl's format: ``autopilot --params`` and a campaign's ``params_file`` take it), and
-``OUT/front.md`` lists the front.
+scores :data:`FAILED_RMSE_M` and :data:`FAILED_RATE_DPS`. Trial 0 is the shipped defaults; then
+optuna's multi-objective TPE (seeded) searches the front of the two, so each controller has a front,
+not a point. For each weight ``w`` of ``--weights`` the trial of least ``rmse + w × rate`` is written
+as ``bench/tuned/<controller>-w<w>.params`` (QGroundControl's format: ``autopilot --params`` and a
+campaign's ``params_file`` take it), and ``OUT/front.md`` lists the front.
 
 The search space of a controller is a TOML file of ``NAME = { low = L, high = H, log = true }``
 (:data:`SPACES`; ``--space`` for another), each bound within the parameter's own range.
@@ -97,6 +97,16 @@ def load_space(path: Path) -> tuple[Dimension, ...]:
     if not dims:
         raise ValueError(f"{path}: no parameters")
     return tuple(dims)
+
+
+def defaults(space: tuple[Dimension, ...]) -> dict[str, float]:
+    """The autopilot's default of each dimension, clipped into its search range."""
+    values = {}
+    for d in space:
+        spec = param_spec(d.name)
+        assert spec is not None  # load_space checked the names
+        values[d.name] = min(max(float(spec.default), d.low), d.high)
+    return values
 
 
 def trial_params(trial: optuna.trial.BaseTrial, space: tuple[Dimension, ...]) -> dict[str, float]:
@@ -232,6 +242,8 @@ def main(argv: list[str] | None = None) -> int:
         study_name=args.controller, storage=f"sqlite:///{out / 'study.db'}", load_if_exists=True,
         directions=["minimize", "minimize"], sampler=optuna.samplers.TPESampler(seed=SAMPLER_SEED),
     )
+    if not study.trials:
+        study.enqueue_trial(defaults(space))  # trial 0: the shipped values
     with runner.connect(args.scheduler, args.workers) as client:
         fly_trials(study, client, base, space, args.controller, out, args.trials)
     (out / "front.md").write_text(

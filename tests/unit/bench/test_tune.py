@@ -7,12 +7,26 @@ from pathlib import Path
 import optuna
 import pytest
 
-from bench.tune import FAILED_RATE_DPS, FAILED_RMSE_M, SPACES, best_for_weight, load_space, objectives
+from bench.tune import (
+    FAILED_RATE_DPS,
+    FAILED_RMSE_M,
+    SPACES,
+    best_for_weight,
+    defaults,
+    load_space,
+    objectives,
+)
 
 
 def test_every_shipped_space_is_within_the_parameters_ranges() -> None:
     for path in set(SPACES.values()):
         assert load_space(path)
+
+
+def test_the_first_trial_is_the_shipped_defaults_clipped_into_the_space(tmp_path: Path) -> None:
+    path = tmp_path / "space.toml"
+    path.write_text("MPC_XY_P = { low = 0.5, high = 5.0 }\nMPC_XY_VEL_P_ACC = { low = 5.0, high = 9.0 }\n")
+    assert defaults(load_space(path)) == {"MPC_XY_P": 1.5, "MPC_XY_VEL_P_ACC": 5.0}  # 4.0 is below the range
 
 
 @pytest.mark.parametrize(
