@@ -28,6 +28,7 @@ import argparse
 import dataclasses
 import math
 import tomllib
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -59,6 +60,9 @@ FAILED_RMSE_M = 1.0
 FAILED_RATE_DPS = 100.0
 """Score of a flight that is not ok, on the activity axis (°/s)."""
 SAMPLER_SEED = 0
+STARTUP_TRIALS = 4
+"""Random trials after the defaults before TPE models the front (optuna's default is 10: most of a
+small budget)."""
 DEFAULT_WEIGHTS = (0.0, 0.002, 0.005, 0.01)
 PROG = "python -m bench.tune"
 
@@ -238,9 +242,11 @@ def main(argv: list[str] | None = None) -> int:
     _check_seeds(base, args.spec)
     out.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)  # multivariate TPE
     study = optuna.create_study(
         study_name=args.controller, storage=f"sqlite:///{out / 'study.db'}", load_if_exists=True,
-        directions=["minimize", "minimize"], sampler=optuna.samplers.TPESampler(seed=SAMPLER_SEED),
+        directions=["minimize", "minimize"], sampler=optuna.samplers.TPESampler(
+            seed=SAMPLER_SEED, n_startup_trials=STARTUP_TRIALS, multivariate=True),
     )
     if not study.trials:
         study.enqueue_trial(defaults(space))  # trial 0: the shipped values
