@@ -1,6 +1,7 @@
 """The airframe description, loaded from a TOML data file (default: the paper's Table 2).
 
-The plant builds its true airframe from it (scaled by ``--mass-scale`` / ``--inertia-scale``); the
+The plant builds its true airframe from it (scaled by ``--mass-scale``, ``--inertia-scale`` and the
+other model-error flags of docs/plant.md, "Scenario flags"); the
 autopilot uses the unscaled file as its nominal model. The file's ``[battery]`` table describes the
 flight pack (:class:`BatteryPack`, :func:`load_battery_pack`), which only the plant models.
 """
@@ -52,14 +53,26 @@ class Airframe:
         """Collective thrust with every rotor at full speed (N)."""
         return 4.0 * self.thrust_coeff_n_s2 * self.rotor_speed_max_radps**2
 
-    def scaled(self, mass_scale: float = 1.0, inertia_scale: float = 1.0) -> Airframe:
-        """A copy with mass and inertia multiplied (model uncertainty)."""
+    def scaled(
+        self, mass_scale: float = 1.0, inertia_scale: float = 1.0, thrust_coeff_scale: float = 1.0,
+        torque_coeff_scale: float = 1.0, motor_tau_scale: float = 1.0, motor_max_scale: float = 1.0,
+        drag_scale: float = 1.0,
+    ) -> Airframe:
+        """A copy with parameters multiplied (model uncertainty): mass, the three inertias, the rotor
+        thrust coefficient b, the drag-torque coefficient d, the motor time constant, the maximum rotor
+        speed and both linear drag coefficients. A scale of 1 leaves its value exactly as it was."""
         return dataclasses.replace(
             self,
             mass_kg=self.mass_kg * mass_scale,
             inertia_xx_kgm2=self.inertia_xx_kgm2 * inertia_scale,
             inertia_yy_kgm2=self.inertia_yy_kgm2 * inertia_scale,
             inertia_zz_kgm2=self.inertia_zz_kgm2 * inertia_scale,
+            thrust_coeff_n_s2=self.thrust_coeff_n_s2 * thrust_coeff_scale,
+            drag_torque_coeff_nm_s2=self.drag_torque_coeff_nm_s2 * torque_coeff_scale,
+            motor_time_constant_s=self.motor_time_constant_s * motor_tau_scale,
+            rotor_speed_max_radps=self.rotor_speed_max_radps * motor_max_scale,
+            drag_coeff_xy_n_s_per_m=self.drag_coeff_xy_n_s_per_m * drag_scale,
+            drag_coeff_z_n_s_per_m=self.drag_coeff_z_n_s_per_m * drag_scale,
         )
 
 

@@ -16,12 +16,14 @@ from flightkit.home import GeodeticPoint
 from sitl.battery import BatteryConfig
 from sitl.bridge import HilBridge
 from sitl.motor_failures import MotorFailure, parse_motor_failure
+from sitl.payload import PayloadChange, parse_payload_change
 from sitl.plant import DEFAULT_HOME, Plant, PlantConfig, frame_timing
 from sitl.sensors.gps import GpsConfig
 from sitl.sensors.imu import ImuConfig
-from sitl.wind import WindConfig
+from sitl.wind import GustStep, WindConfig, parse_gust_step
 
 PROG = "sitl"
+SCENARIO_GROUP = "scenarios"
 
 
 def _number(check: Callable[[float], bool], what: str) -> Callable[[str], float]:
@@ -68,6 +70,20 @@ def _motor_failure(text: str) -> MotorFailure:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _gust_step(text: str) -> GustStep:
+    try:
+        return parse_gust_step(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _payload_change(text: str) -> PayloadChange:
+    try:
+        return parse_payload_change(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def build_parser() -> OneLineArgumentParser:
     """The command line (one clear line and exit 2 on a bad flag or value)."""
     positive = _number(lambda v: v > 0.0 and v != float("inf"), "> 0")
@@ -93,8 +109,41 @@ def build_parser() -> OneLineArgumentParser:
         help="the pack's voltage under load limits the motors' maximum speed (off: it only drains)")
     add("--motor-failure", type=_motor_failure, action="append", default=[], metavar="N:FRACTION[@T_S]",
         help="motor N (1-4) gives FRACTION of its thrust (0: off) from T_S s of sim time (0); repeatable")
+    scenario = p.add_argument_group(SCENARIO_GROUP, "true plant different from the nominal airframe file, "
+                                    "sensor and disturbance changes (docs/plant.md, 'Scenario flags')")
+    add = scenario.add_argument
+    add("--thrust-coeff-scale", type=positive, default=1.0, metavar="SCALE",
+        help="true / nominal rotor thrust coefficient b of eq (10) (%(default)g)")
+    add("--torque-coeff-scale", type=positive, default=1.0, metavar="SCALE",
+        help="true / nominal rotor drag-torque coefficient d of eq (10) (%(default)g)")
+    add("--motor-tau-scale", type=positive, default=1.0, metavar="SCALE",
+        help="true / nominal motor time constant (%(default)g)")
+    add("--motor-max-scale", type=positive, default=1.0, metavar="SCALE",
+        help="true / nominal maximum rotor speed omega_max (%(default)g)")
+    add("--drag-scale", type=non_negative, default=1.0, metavar="SCALE",
+        help="true / nominal linear drag coefficients, horizontal and vertical (%(default)g)")
+    add("--cg-offset", type=_triple, default=(0.0, 0.0, 0.0), metavar="X,Y,Z",
+        help="centre of gravity from the rotors' geometric centre, body FRD, m (0,0,0)")
+    add("--gps-noise-scale", type=non_negative, default=1.0, metavar="SCALE",
+        help="multiplies every GPS position and velocity noise std; 0: exact GPS (%(default)g)")
+    add("--gust-step", type=_gust_step, action="append", default=[], metavar="N,E,D@T_S[:DURATION_S]",
+        help="wind N,E,D m/s added from T_S s of sim time for DURATION_S s (to the end); repeatable")
+    add("--payload-change", type=_payload_change, action="append", default=[], metavar="KG@T_S",
+        help="the mass changes by KG at T_S s of sim time (< 0: a drop; inertia kept); repeatable")
+    add = p.add_argument
     add("--verbose", action="store_true", help="debug logging")
     return p
+
+
+def scenario_changes(args: argparse.Namespace) -> list[str]:
+    """``--flag value`` of each scenario flag (the parser's "scenarios" group) not at its default."""
+    parser = build_parser()
+    group = next(g for g in parser._action_groups if g.title == SCENARIO_GROUP)
+    return [
+        f"{action.option_strings[0]} {value}"
+        for action in group._group_actions
+        if (value := getattr(args, action.dest)) != action.default
+    ]
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
@@ -105,20 +154,25 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 def build_config(args: argparse.Namespace) -> PlantConfig:
     """The plant configuration of parsed arguments; ValueError on inconsistent rates."""
     frame_timing(args.physics_rate_hz, args.imu_rate_hz)
-    airframe = load_airframe().scaled(args.mass_scale, args.inertia_scale)
+    airframe = load_airframe().scaled(
+        args.mass_scale, args.inertia_scale, args.thrust_coeff_scale, args.torque_coeff_scale,
+        args.motor_tau_scale, args.motor_max_scale, args.drag_scale,
+    )
     battery = BatteryConfig(load_battery_pack(), sag=args.battery_sag)
     if args.battery_capacity_mah is not None:
         battery = battery.with_capacity(args.battery_capacity_mah)
     config = PlantConfig(
         airframe=airframe,
         home=args.home,
-        wind=WindConfig(mean_ned_mps=args.wind),
+        wind=WindConfig(mean_ned_mps=args.wind, steps=tuple(args.gust_step)),
         seed=args.seed,
         physics_rate_hz=args.physics_rate_hz,
         imu=dataclasses.replace(ImuConfig(), rate_hz=args.imu_rate_hz),
-        gps=GpsConfig(latency_ms=args.gps_latency_ms),
+        gps=GpsConfig(latency_ms=args.gps_latency_ms).noise_scaled(args.gps_noise_scale),
         battery=battery,
         motor_failures=tuple(args.motor_failure),
+        cg_offset_frd_m=args.cg_offset,
+        payload_changes=tuple(args.payload_change),
     )
     return config.noiseless() if args.no_noise else config
 
@@ -147,6 +201,8 @@ async def serve(args: argparse.Namespace, config: PlantConfig, log: logging.Logg
                     for f in config.motor_failures),
             ", no noise" if args.no_noise else "",
         )
+        if changed := scenario_changes(args):
+            log.info("scenario: %s", ", ".join(changed))
         await bridge.run()
     finally:
         bridge.close()

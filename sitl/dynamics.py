@@ -7,7 +7,8 @@ Newton-Euler in NED / FRD with the full inertia tensor J:
 - q̇ = ½ q ⊗ (0, ω)
 - ω̇ = J⁻¹ (τ − ω × J ω)
 
-T and τ come from the rotor speeds through eq (10) (:mod:`sitl.mixer`); the rotor speeds follow the
+The state is that of the centre of gravity, the origin of the body frame. T and τ (about the CoG)
+come from the rotor speeds through eq (10) (:mod:`sitl.mixer`); the rotor speeds follow the
 first-order motor lag (:mod:`sitl.motors`) exactly. Drag is linear in the air-relative velocity
 ``v − wind`` expressed in the body: ``F_drag_body = −diag(c_xy, c_xy, c_z) · R(q)ᵀ (v − wind)``.
 Integration is classical RK4 on plain floats (measured faster than small numpy arrays), with the
@@ -48,11 +49,14 @@ class PlantState:
 
 class QuadrotorModel:
     """The physics of one airframe. ``inertia_kgm2`` (3×3, body FRD) overrides the airframe's
-    diagonal tensor, e.g. to test a full one."""
+    diagonal tensor, e.g. to test a full one; ``cg_offset_frd_m`` puts the centre of gravity off the
+    rotors' geometric centre (body FRD, m; :mod:`sitl.mixer`)."""
 
-    def __init__(self, airframe: Airframe, inertia_kgm2: np.ndarray | None = None) -> None:
+    def __init__(
+        self, airframe: Airframe, inertia_kgm2: np.ndarray | None = None, cg_offset_frd_m: Vec3 = ZERO3
+    ) -> None:
         self.airframe = airframe
-        self.mixer = Mixer(airframe)
+        self.mixer = Mixer(airframe, cg_offset_frd_m)
         self.motors = Motors(airframe)
         inertia = np.asarray(airframe.inertia_kgm2 if inertia_kgm2 is None else inertia_kgm2, dtype=float)
         self._inertia = tuple(float(v) for v in inertia.ravel())

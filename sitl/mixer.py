@@ -1,12 +1,18 @@
-"""Rotor speeds to body wrench: the paper's eq (10) with the arm length in roll and pitch.
+"""Rotor speeds to body wrench: the paper's eq (10) with the arm length in roll and pitch, about the
+centre of gravity.
 
 "+" frame, body FRD: motor 1 front (+x), 2 right (+y), 3 back (-x), 4 left (-y); motors 1 and 3 turn
 one way, 2 and 4 the other, so their reaction torques ``d·ω²`` act on yaw with opposite signs:
 
-- thrust  u1 = b (ω1² + ω2² + ω3² + ω4²)   (N, along body -z)
-- roll    u2 = l b (ω4² − ω2²)             (N m, about body +x)
-- pitch   u3 = l b (ω1² − ω3²)             (N m, about body +y)
-- yaw     u4 = d (−ω1² + ω2² − ω3² + ω4²)  (N m, about body +z)
+- thrust  u1 = b (ω1² + ω2² + ω3² + ω4²)             (N, along body -z)
+- roll    u2 = l b (ω4² − ω2²) + c_y u1              (N m, about body +x)
+- pitch   u3 = l b (ω1² − ω3²) − c_x u1              (N m, about body +y)
+- yaw     u4 = d (−ω1² + ω2² − ω3² + ω4²)            (N m, about body +z)
+
+``c = (c_x, c_y, c_z)`` is the centre of gravity's offset from the geometric centre of the rotors
+(body FRD, m; ``--cg-offset``, zero by default): the thrusts, parallel to body z, then act on an arm
+about the CoG, Σ (r_i − c) × (0, 0, −b ω_i²). Its down part c_z makes no torque (the thrusts are
+parallel to it); the reaction torques are couples, the same about any point.
 """
 
 from __future__ import annotations
@@ -14,15 +20,18 @@ from __future__ import annotations
 import numpy as np
 
 from flightkit.airframe import Airframe
+from flightkit.frames import Vec3
 
 
 class Mixer:
-    """Eq (10) for one airframe: squared rotor speeds (rad²/s²) to (thrust N, roll, pitch, yaw N m)."""
+    """Eq (10) for one airframe: squared rotor speeds (rad²/s²) to (thrust N, roll, pitch, yaw N m)
+    about the centre of gravity, ``cg_offset_frd_m`` from the rotors' geometric centre."""
 
-    def __init__(self, airframe: Airframe) -> None:
+    def __init__(self, airframe: Airframe, cg_offset_frd_m: Vec3 = (0.0, 0.0, 0.0)) -> None:
         self.thrust_coeff_n_s2 = airframe.thrust_coeff_n_s2
         self.arm_thrust_coeff_nm_s2 = airframe.arm_length_m * airframe.thrust_coeff_n_s2
         self.drag_torque_coeff_nm_s2 = airframe.drag_torque_coeff_nm_s2
+        self.cg_offset_frd_m = cg_offset_frd_m
 
     def wrench(
         self, w1_sq: float, w2_sq: float, w3_sq: float, w4_sq: float
@@ -30,10 +39,12 @@ class Mixer:
         """(thrust_n, roll_nm, pitch_nm, yaw_nm) of the four squared rotor speeds."""
         lb = self.arm_thrust_coeff_nm_s2
         d = self.drag_torque_coeff_nm_s2
+        cx, cy, _ = self.cg_offset_frd_m
+        thrust = self.thrust_coeff_n_s2 * (w1_sq + w2_sq + w3_sq + w4_sq)
         return (
-            self.thrust_coeff_n_s2 * (w1_sq + w2_sq + w3_sq + w4_sq),
-            lb * (w4_sq - w2_sq),
-            lb * (w1_sq - w3_sq),
+            thrust,
+            lb * (w4_sq - w2_sq) + cy * thrust,
+            lb * (w1_sq - w3_sq) - cx * thrust,
             d * (w2_sq + w4_sq - w1_sq - w3_sq),
         )
 
@@ -41,11 +52,12 @@ class Mixer:
     def matrix(self) -> np.ndarray:
         """The 4×4 matrix M with ``(u1, u2, u3, u4) = M @ (ω1², ω2², ω3², ω4²)``."""
         b, lb, d = self.thrust_coeff_n_s2, self.arm_thrust_coeff_nm_s2, self.drag_torque_coeff_nm_s2
+        cx, cy, _ = self.cg_offset_frd_m
         return np.array(
             [
                 [b, b, b, b],
-                [0.0, -lb, 0.0, lb],
-                [lb, 0.0, -lb, 0.0],
+                [cy * b, cy * b - lb, cy * b, cy * b + lb],
+                [lb - cx * b, -cx * b, -lb - cx * b, -cx * b],
                 [-d, d, -d, d],
             ]
         )

@@ -5,7 +5,8 @@ One frame per IMU period. :meth:`Plant.frame` gives the encoded packets of the f
 BATTERY_STATUS at its rate when a pack is modelled, then HIL_SENSOR; the bridge sends them as one
 datagram); :meth:`Plant.advance` applies the motor commands answering it for one IMU period of fixed
 physics steps, after the motor failures (:mod:`sitl.motor_failures`) and, with sag, the pack's
-voltage (:mod:`sitl.battery`) have limited them, and then draws the frame's charge from the pack.
+voltage (:mod:`sitl.battery`) have limited them, and then draws the frame's charge from the pack; a
+payload change (:mod:`sitl.payload`) due by the frame's time swaps in the model of the new mass first.
 Every random stream comes from ``--seed`` through ``SeedSequence.spawn``.
 """
 
@@ -28,6 +29,7 @@ from sitl.dynamics import MotorCommands, PlantState, QuadrotorModel
 from sitl.ground import HARD_LANDING_SPEED_MPS
 from sitl.hil_messages import HilEncoder
 from sitl.motor_failures import MotorFailure, MotorHealth
+from sitl.payload import PayloadChange, masses_after
 from sitl.rotation import ned_to_body
 from sitl.sensors.baro import BaroConfig, Barometer, isa_density_ratio
 from sitl.sensors.gps import Gps, GpsConfig
@@ -60,6 +62,17 @@ class PlantConfig:
     """The flight pack; None: no battery modelled (no BATTERY_STATUS, no sag)."""
     motor_failures: tuple[MotorFailure, ...] = ()
     """Failures scheduled from the start (``--motor-failure``)."""
+    cg_offset_frd_m: Vec3 = (0.0, 0.0, 0.0)
+    """The centre of gravity's offset from the rotors' geometric centre (body FRD, m; ``--cg-offset``)."""
+    payload_changes: tuple[PayloadChange, ...] = ()
+    """Mass changes in flight (``--payload-change``)."""
+
+    def __post_init__(self) -> None:
+        arm_m = self.airframe.arm_length_m
+        if not all(abs(c) < arm_m for c in self.cg_offset_frd_m[:2]):
+            raise ValueError(f"centre-of-gravity offset {self.cg_offset_frd_m} m: its x and y must be "
+                             f"within the arm length, |x|, |y| < {arm_m:g} m")
+        masses_after(self.airframe.mass_kg, self.payload_changes)  # ValueError if the mass would reach 0
 
     def noiseless(self) -> PlantConfig:
         """The same plant with every sensor noise and bias and the wind gusts off (mean wind kept)."""
@@ -92,7 +105,12 @@ class Plant:
 
     def __init__(self, config: PlantConfig, initial_state: PlantState | None = None) -> None:
         self.config = config
-        self.model = QuadrotorModel(config.airframe)
+        airframe, cg_offset = config.airframe, config.cg_offset_frd_m
+        self.model = QuadrotorModel(airframe, cg_offset_frd_m=cg_offset)
+        self._payload_due = [  # (time s, the model of the mass from then on)
+            (at_s, QuadrotorModel(dataclasses.replace(airframe, mass_kg=mass_kg), cg_offset_frd_m=cg_offset))
+            for at_s, mass_kg in masses_after(airframe.mass_kg, config.payload_changes)
+        ]
         self.state = initial_state if initial_state is not None else PlantState()
         self.time_us = 0
         step_us, self._steps_per_frame = frame_timing(config.physics_rate_hz, config.imu.rate_hz)
@@ -174,6 +192,10 @@ class Plant:
         for failure in self.motor_health.update(self.time_s):
             log.warning("motor %d at %.0f %% of its thrust from t=%.3f s", failure.motor,
                         100.0 * failure.thrust_frac, self.time_s)
+        while self._payload_due and self._payload_due[0][0] <= self.time_s:
+            self.model = self._payload_due.pop(0)[1]
+            log.warning("payload change: mass %.3f kg from t=%.3f s", self.model.airframe.mass_kg,
+                        self.time_s)
         commands = self._limited(commands)
         step, wind, dt_s = self.model.step, self.wind, self._dt_s
         start = state = self.state

@@ -38,6 +38,19 @@ class GpsConfig:
     satellites: int = 12
     fix_type: int = 3
 
+    def noise_scaled(self, scale: float) -> GpsConfig:
+        """The same receiver with every error standard deviation (white position and velocity noise,
+        the Gauss-Markov part) multiplied by ``scale`` (``--gps-noise-scale``); rate, latency and the
+        reported quality (eph, epv) stay."""
+        return dataclasses.replace(
+            self,
+            horizontal_noise_std_m=self.horizontal_noise_std_m * scale,
+            vertical_noise_std_m=self.vertical_noise_std_m * scale,
+            velocity_noise_std_mps=self.velocity_noise_std_mps * scale,
+            horizontal_bias_std_m=self.horizontal_bias_std_m * scale,
+            vertical_bias_std_m=self.vertical_bias_std_m * scale,
+        )
+
     def noiseless(self) -> GpsConfig:
         """The same rate, latency and reported quality with every noise and bias off."""
         return dataclasses.replace(
