@@ -152,7 +152,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 
 def build_config(args: argparse.Namespace) -> PlantConfig:
-    """The plant configuration of parsed arguments; ValueError on inconsistent rates."""
+    """The plant configuration of parsed arguments; ValueError on inconsistent rates, a centre of
+    gravity outside the arms or payload changes that leave no mass."""
     frame_timing(args.physics_rate_hz, args.imu_rate_hz)
     airframe = load_airframe().scaled(
         args.mass_scale, args.inertia_scale, args.thrust_coeff_scale, args.torque_coeff_scale,
