@@ -114,8 +114,10 @@ def _column_value(value: Any) -> Scalar:
         return value
     if isinstance(value, tuple):
         return ",".join(_arg(v) for v in value)
+    if isinstance(value, list):  # a repeatable flag: one entry per use, ";"-joined
+        return ";".join(str(_column_value(v)) for v in value)
     if hasattr(value, "__dataclass_fields__"):
-        return ",".join(_arg(getattr(value, f)) for f in value.__dataclass_fields__)
+        return ",".join(str(_column_value(getattr(value, f))) for f in value.__dataclass_fields__)
     return str(value)
 
 

@@ -37,6 +37,14 @@ def test_a_spec_names_every_combination_with_the_campaign_defaults() -> None:
     assert heavy.run_path == Path("heavy/pid/1")
 
 
+def test_a_repeatable_flag_is_a_readable_column() -> None:
+    flights = flights_of(BASE + '[[conditions]]\nname = "hit"\n'
+                         'sitl = { motor_failure = "2:0.7@5", gust_step = "4,0,0@20:3" }\n')
+    values = dict(flights[0].sitl_values)
+    assert (values["motor_failure"], values["gust_step"]) == ("2,0.7,5.0", "4.0,0.0,0.0,20.0,3.0")
+    assert values["payload_change"] == ""  # not used: no entry
+
+
 def test_seeds_from_count_and_controller_tables() -> None:
     flights = flights_of('name = "t"\nseeds = { from = 5, count = 2 }\n[[controllers]]\nname = "mpc-1x"\n'
                          'controller = "mpc"\nparams = { LMPC_Q_POS_XY = 40 }\n')
