@@ -11,7 +11,7 @@ from pathlib import Path
 from launcher.ports import free_udp_ports
 from tests.conftest import ROOT
 
-WAIT_S = 15.0
+WAIT_S = 120.0  # a net: the autopilot says it at once, but a loaded machine takes long to start Python
 
 
 def test_an_autopilot_without_a_plant_warns_that_it_is_waiting_for_it(tmp_path: Path) -> None:

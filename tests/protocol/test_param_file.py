@@ -13,7 +13,7 @@ from pymavlink import mavutil
 from launcher.ports import free_udp_ports
 from tests.conftest import ROOT, run_command
 
-READ_TIMEOUT_S = 20.0
+READ_TIMEOUT_S = 120.0  # a net: an autopilot answers at once, but starts slowly on a loaded machine
 
 
 def _read_param(conn: mavutil.mavudp, name: str) -> float | None:
