@@ -217,7 +217,7 @@ def write_tuned(study: optuna.Study, space: tuple[Dimension, ...], controller: s
     for weight in weights:
         best = best_for_weight(study.trials, weight)
         path = tuned_dir / f"{controller}-w{weight:g}.params"
-        comment = (f"{controller} tuned by bench.tune: trial {best.number} of {len(study.trials)}, "
+        comment = (f"{controller} tuned by bench.tune: trial {best.number} of {len(_complete(study))}, "
                    f"least RMSE + {weight:g} x rate on campaign {spec.name} ({seeds}):\n"
                    f"RMSE {best.values[0]:.4f} m, roll/pitch rate RMS {best.values[1]:.2f} deg/s")
         write_param_file(path, {d.name: best.params[d.name] for d in space}, ints, comment=comment)
@@ -252,10 +252,10 @@ def main(argv: list[str] | None = None) -> int:
         study.enqueue_trial(defaults(space))  # trial 0: the shipped values
     with runner.connect(args.scheduler, args.workers) as client:
         fly_trials(study, client, base, space, args.controller, out, args.trials)
-    (out / "front.md").write_text(
-        f"# {args.controller}: the front of {len(study.trials)} trials on campaign {base.name}\n\n"
-        + _front_table(study.best_trials, space) + "\n")
-    write_tuned(study, space, args.controller, base, args.weights, args.tuned_dir)
+        (out / "front.md").write_text(
+            f"# {args.controller}: the front of {len(_complete(study))} trials on campaign {base.name}\n\n"
+            + _front_table(study.best_trials, space) + "\n")
+        write_tuned(study, space, args.controller, base, args.weights, args.tuned_dir)
     return 0
 
 

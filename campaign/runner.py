@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import time
 import urllib.request
 import uuid
@@ -34,6 +35,9 @@ DASHBOARD_PROBE_S = 2.0
 CONNECT_TIMEOUT = "30s"
 """How long ``--scheduler`` may take to answer (a scheduler container may still be starting)."""
 STOP_WAIT_S = 15.0
+CLUSTER_CLOSE_S = 60.0
+"""How long a local cluster's workers get to stop (Dask's own 5 s is too short on a loaded machine)."""
+log = logging.getLogger("campaign")
 """After Ctrl-C, how long the workers get to stop their stacks before the client goes."""
 CAMPAIGN_FILE = "campaign.json"
 
@@ -50,14 +54,18 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Client]:
         with Client(scheduler, timeout=CONNECT_TIMEOUT) as client:
             yield client
         return
-    with (
-        LocalCluster(
-            n_workers=workers or default_workers(), threads_per_worker=1, processes=True, host="127.0.0.1",
-            dashboard_address=DASHBOARD_ADDRESS,
-        ) as cluster,
-        Client(cluster) as client,
-    ):
-        yield client
+    cluster = LocalCluster(
+        n_workers=workers or default_workers(), threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=DASHBOARD_ADDRESS,
+    )
+    try:
+        with Client(cluster) as client:
+            yield client
+    finally:
+        try:
+            cluster.close(timeout=CLUSTER_CLOSE_S)
+        except TimeoutError:  # every row is written by now: a slow stop loses nothing
+            log.warning("the local cluster's workers took over %g s to stop", CLUSTER_CLOSE_S)
 
 
 def dashboard_link(client: Client) -> str | None:
