@@ -7,9 +7,9 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
 from pathlib import Path
 
+from flightkit import runtime
 from flightkit.addresses import AddressError, LinkAddress, parse_host_port, parse_link
 from flightkit.cli import OneLineArgumentParser, fail, setup_logging
 from flightkit.controllers import DEFAULT_CONTROLLER, controller_names
@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> None:
     from autopilot.app import run  # the heavy imports only once the command line is good
 
     try:
-        asyncio.run(run(opts))
+        runtime.run(run(opts))
     except AddressError as exc:
         fail("autopilot", str(exc))
     except KeyboardInterrupt:

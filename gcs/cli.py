@@ -7,7 +7,6 @@ addresses or files, 130 interrupted (Ctrl-C).
 from __future__ import annotations
 
 import argparse
-import asyncio
 import math
 import os
 import sys
@@ -15,6 +14,7 @@ from collections.abc import Awaitable, Callable, Sequence
 from datetime import datetime
 from pathlib import Path
 
+from flightkit import runtime
 from flightkit.addresses import AddressError, parse_link
 from flightkit.cli import OneLineArgumentParser, fail, setup_logging
 from flightkit.controllers import controller_names
@@ -232,7 +232,7 @@ def _fly_square(args: argparse.Namespace) -> int:
         args.connect, *flight, args.out, args.timeout, args.seed, start_at_s=args.start_at,
         plots=not args.no_plots,
     )
-    outcome = asyncio.run(fly_and_log(opts, Progress()))
+    outcome = runtime.run(fly_and_log(opts, Progress()))
     if outcome.status != EXIT_OK:
         print(f"{PROG} fly-square: error: {outcome.message}", file=sys.stderr)
     return outcome.status
@@ -252,7 +252,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wrote {write_report(args.runs, args.out)}")
             return EXIT_OK
         action = _everyday(args)
-        asyncio.run(_run_connected(args, action))
+        runtime.run(_run_connected(args, action))
         return EXIT_OK
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)

@@ -9,6 +9,7 @@ import logging
 import signal
 from collections.abc import Callable, Sequence
 
+from flightkit import runtime
 from flightkit.addresses import AddressError, parse_host_port
 from flightkit.airframe import load_airframe, load_battery_pack
 from flightkit.cli import READY_MARKER, OneLineArgumentParser, fail, setup_logging
@@ -163,7 +164,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         fail(PROG, str(exc))
     log = setup_logging(PROG, args.verbose)
     try:
-        asyncio.run(serve(args, config, log))
+        runtime.run(serve(args, config, log))
     except AddressError as exc:
         fail(PROG, str(exc), status=1)
 
