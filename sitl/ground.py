@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+from numba import njit
+
 from flightkit.frames import Quat
 
 GROUND_DOWN_M = 0.0
@@ -19,12 +21,15 @@ HARD_LANDING_SPEED_MPS = 1.0
 """A touchdown faster than this (m/s, downwards) is a hard landing."""
 
 
+@njit(cache=True)
 def level_keeping_yaw(qw: float, qx: float, qy: float, qz: float) -> Quat:
-    """The level attitude (roll = pitch = 0) with the yaw of the unit quaternion ``(w, x, y, z)``."""
+    """The level attitude (roll = pitch = 0) with the yaw of the unit quaternion ``(w, x, y, z)``
+    (compiled, as the rest of the physics step)."""
     yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     return (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
 
 
+@njit(cache=True)
 def pressed_down(weight_n: float, thrust_n: float, downdraft_drag_n: float) -> bool:
     """True while the net vertical force on a level vehicle at rest points into the ground (N)."""
     return weight_n + downdraft_drag_n - thrust_n >= 0.0

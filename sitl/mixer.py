@@ -12,8 +12,21 @@ one way, 2 and 4 the other, so their reaction torques ``d·ω²`` act on yaw wit
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from flightkit.airframe import Airframe
+
+Wrench = tuple[float, float, float, float]
+"""(thrust N, roll N m, pitch N m, yaw N m)."""
+
+
+@njit(cache=True)
+def wrench(b: float, lb: float, d: float, w1_sq: float, w2_sq: float, w3_sq: float, w4_sq: float) -> Wrench:
+    """Eq (10) with thrust coefficient ``b`` (N s²), arm × thrust coefficient ``lb`` (N m s²) and drag
+    torque coefficient ``d`` (N m s²) of the four squared rotor speeds (rad²/s²); compiled, as the
+    plant's physics step calls it."""
+    return (b * (w1_sq + w2_sq + w3_sq + w4_sq), lb * (w4_sq - w2_sq), lb * (w1_sq - w3_sq),
+            d * (w2_sq + w4_sq - w1_sq - w3_sq))
 
 
 class Mixer:
@@ -24,17 +37,11 @@ class Mixer:
         self.arm_thrust_coeff_nm_s2 = airframe.arm_length_m * airframe.thrust_coeff_n_s2
         self.drag_torque_coeff_nm_s2 = airframe.drag_torque_coeff_nm_s2
 
-    def wrench(
-        self, w1_sq: float, w2_sq: float, w3_sq: float, w4_sq: float
-    ) -> tuple[float, float, float, float]:
+    def wrench(self, w1_sq: float, w2_sq: float, w3_sq: float, w4_sq: float) -> Wrench:
         """(thrust_n, roll_nm, pitch_nm, yaw_nm) of the four squared rotor speeds."""
-        lb = self.arm_thrust_coeff_nm_s2
-        d = self.drag_torque_coeff_nm_s2
-        return (
-            self.thrust_coeff_n_s2 * (w1_sq + w2_sq + w3_sq + w4_sq),
-            lb * (w4_sq - w2_sq),
-            lb * (w1_sq - w3_sq),
-            d * (w2_sq + w4_sq - w1_sq - w3_sq),
+        return wrench(
+            self.thrust_coeff_n_s2, self.arm_thrust_coeff_nm_s2, self.drag_torque_coeff_nm_s2,
+            w1_sq, w2_sq, w3_sq, w4_sq,
         )
 
     @property

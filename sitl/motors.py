@@ -8,10 +8,28 @@ from __future__ import annotations
 
 import math
 
+from numba import njit
+
 from flightkit.airframe import Airframe
 
 RotorSpeeds = tuple[float, float, float, float]
 """Rotor speeds of motors 1–4 (rad/s)."""
+
+
+@njit(cache=True)
+def commanded_speed(command: float, speed_max_radps: float) -> float:
+    """The speed command (rad/s) of one normalised command clipped to [0, 1]; NaN gives 0 (compiled:
+    the physics step calls it)."""
+    clipped = command if command > 0.0 else 0.0
+    return (clipped if clipped < 1.0 else 1.0) * speed_max_radps
+
+
+@njit(cache=True)
+def speeds_after(speeds: RotorSpeeds, commanded: RotorSpeeds, decay: float) -> RotorSpeeds:
+    """Rotor speeds (rad/s) after a time whose :meth:`Motors.decay` factor is ``decay`` (compiled)."""
+    s1, s2, s3, s4 = speeds
+    c1, c2, c3, c4 = commanded
+    return (c1 + (s1 - c1) * decay, c2 + (s2 - c2) * decay, c3 + (s3 - c3) * decay, c4 + (s4 - c4) * decay)
 
 
 class Motors:
@@ -26,24 +44,12 @@ class Motors:
         w_max = self.speed_max_radps
         c1, c2, c3, c4 = commands
         return (
-            min(1.0, max(0.0, c1)) * w_max,
-            min(1.0, max(0.0, c2)) * w_max,
-            min(1.0, max(0.0, c3)) * w_max,
-            min(1.0, max(0.0, c4)) * w_max,
+            commanded_speed(c1, w_max), commanded_speed(c2, w_max), commanded_speed(c3, w_max),
+            commanded_speed(c4, w_max),
         )
 
     def decay(self, dt_s: float) -> float:
         """``exp(-dt / τ)``: the part of the speed error left after ``dt_s`` seconds."""
         return math.exp(-dt_s / self.time_constant_s) if self.time_constant_s > 0.0 else 0.0
 
-    @staticmethod
-    def speeds_after(speeds: RotorSpeeds, commanded: RotorSpeeds, decay: float) -> RotorSpeeds:
-        """Rotor speeds (rad/s) after a time whose :meth:`decay` factor is ``decay``."""
-        s1, s2, s3, s4 = speeds
-        c1, c2, c3, c4 = commanded
-        return (
-            c1 + (s1 - c1) * decay,
-            c2 + (s2 - c2) * decay,
-            c3 + (s3 - c3) * decay,
-            c4 + (s4 - c4) * decay,
-        )
+    speeds_after = staticmethod(speeds_after)

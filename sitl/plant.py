@@ -98,6 +98,8 @@ class Plant:
         step_us, self._steps_per_frame = frame_timing(config.physics_rate_hz, config.imu.rate_hz)
         self._dt_s = step_us / USEC_PER_S
         self.frame_period_us = step_us * self._steps_per_frame
+        self._winds = np.zeros((self._steps_per_frame, 3))  # each physics step's wind in the frame (NED m/s)
+        self._touchdown_speeds = np.zeros(self._steps_per_frame)  # filled by QuadrotorModel.steps
         imu_seed, baro_seed, mag_seed, gps_seed, wind_seed = np.random.SeedSequence(config.seed).spawn(5)
         home = config.home
         self.imu = Imu(config.imu, np.random.default_rng(imu_seed))
@@ -175,14 +177,14 @@ class Plant:
             log.warning("motor %d at %.0f %% of its thrust from t=%.3f s", failure.motor,
                         100.0 * failure.thrust_frac, self.time_s)
         commands = self._limited(commands)
-        step, wind, dt_s = self.model.step, self.wind, self._dt_s
-        start = state = self.state
-        for _ in range(self._steps_per_frame):
-            new = step(state, commands, dt_s, wind.advance())
-            if new.on_ground and not state.on_ground:
-                self._touched_down(new.touchdown_speed_mps)
-            state = new
+        winds, wind = self._winds, self.wind
+        for i in range(self._steps_per_frame):
+            winds[i] = wind.advance()
+        start = self.state
+        state, touchdowns = self.model.steps(start, commands, self._dt_s, winds, self._touchdown_speeds)
         self.state = state
+        for i in range(touchdowns):
+            self._touched_down(float(self._touchdown_speeds[i]))
         self.time_us += self.frame_period_us
         period_s = self.frame_period_us / USEC_PER_S
         self._frame_mean = frame_mean_motion(start, state, period_s)
