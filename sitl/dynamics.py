@@ -71,6 +71,8 @@ class QuadrotorModel:
         ])
         self._decay_dt_s = -1.0
         self._decay_half = self._decay_full = 0.0
+        # load the compiled steps now (numba sets itself up at the first call, ~0.5 s), not in the first frame
+        self.steps(PlantState(), (0.0, 0.0, 0.0, 0.0), 1e-3, np.zeros((0, 3)), np.zeros(0))
 
     def step(
         self, state: PlantState, commands: MotorCommands, dt_s: float, wind_ned_mps: Vec3 = ZERO3
