@@ -22,7 +22,9 @@ through :class:`launcher.stack.Stack` as ``flystack`` starts them:
 
 Each measurement also reads every process's CPU time (user + system, from ``/proc``) per simulated
 second, and how many CPUs other users kept busy meanwhile (the machine is shared: a figure taken
-under load says so). Prints tables and writes ``bench/out/stack.json``.
+under load says so); for a flight also each process's start-up CPU (until its readiness line:
+imports, set-up, the plant's compiled physics loaded) and its CPU per simulated second after it.
+Prints tables and writes ``bench/out/stack.json``.
 
     python -m bench.bench_stack [--controllers mpc,pid] [--repeat 1] [--rates 250/1000,200/1000,250/500]
                                 [--window-s 4] [--handover-frames 2000] [--profile-s 4] [--seed 0]
@@ -98,10 +100,13 @@ def _cpu_s(pid: int) -> tuple[float, float] | None:
 
 @dataclass
 class CpuWatch:
-    """Polls the CPU time of every process of a :class:`Stack` while it runs; keeps the newest."""
+    """Polls the CPU time of every process of a :class:`Stack` while it runs; keeps the newest, and
+    each process's first reading once it is ready (its start-up: imports, set-up, compiled code
+    loaded; to within one poll for a process that becomes ready between polls)."""
 
     stack: Stack
     latest: dict[str, tuple[float, float]] = field(default_factory=dict)
+    at_ready: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     async def run(self) -> None:
         """Poll until cancelled."""
@@ -114,6 +119,8 @@ class CpuWatch:
         for component in self.stack.components:
             if component.process is not None and (cpu := _cpu_s(component.process.pid)) is not None:
                 self.latest[component.name] = cpu
+                if component.ready:
+                    self.at_ready.setdefault(component.name, cpu)
         return dict(self.latest)
 
 
@@ -163,6 +170,7 @@ async def fly(controller: str, seed: int, run_dir: Path, profile_s: float = 0.0)
     started_s, busy0, own0 = time.monotonic(), _machine_busy_s(), _own_cpu_s()
     async with Stack(run_dir, controller=controller, seed=seed) as stack:
         cpu = CpuWatch(stack)
+        cpu.poll()  # the plant and the autopilot are ready now
         watcher = asyncio.create_task(cpu.run())
         profiler = asyncio.create_task(_profile(stack, run_dir, profile_s)) if profile_s > 0 else None
         try:
@@ -189,6 +197,10 @@ async def fly(controller: str, seed: int, run_dir: Path, profile_s: float = 0.0)
         "whole_run_wall_s": round(whole_wall_s, 2),
         "whole_run_rtf": round(sim_total_s / whole_wall_s, 2) if sim_total_s else None,
         "cpu_per_sim_s": _cpu_per_sim_s({}, cpu.latest, sim_total_s) if sim_total_s else None,
+        "startup_cpu_s": {name: round(user + system, 2) for name, (user, system) in cpu.at_ready.items()},
+        "cpu_per_sim_s_after_startup": (
+            _cpu_per_sim_s(cpu.at_ready, cpu.latest, sim_total_s) if sim_total_s else None
+        ),
         "other_load_cpus": other_load,
         "metrics": {
             k: metrics.get(k)
@@ -425,13 +437,20 @@ def _print_tables(result: dict[str, Any]) -> None:
     print(f"\nfull stack, lockstep, unthrottled ({result['cpus']} CPUs, load {result['load_avg_start']})")
     print(f"{'controller':<11}{'flight RTF':>11}{'whole RTF':>10}{'flight sim/wall s':>19}"
           f"{'whole sim/wall s':>18}   CPU ms per sim s: sitl / autopilot / gcs   other load (CPUs)")
+    names = ("sitl", "autopilot", "gcs")
     for f in result["flights"]:
-        cpu_text = _cpu_text(f["cpu_per_sim_s"], ("sitl", "autopilot", "gcs"))
+        cpu_text = _cpu_text(f["cpu_per_sim_s"], names)
         print(f"{f['controller']:<11}{f['flight_rtf']:>11}{f['whole_run_rtf']:>10}"
               f"{f['flight_sim_s']:>9.1f}/{f['flight_wall_s']:<9.1f}"
               f"{f['whole_run_sim_s']:>8.1f}/{f['whole_run_wall_s']:<9.1f}   {cpu_text:<26}"
               f"{f['other_load_cpus']:>6}"
               f"{'' if f['exit_status'] == 0 else '   (exit ' + str(f['exit_status']) + ')'}")
+    print("\nthe same flights: start-up CPU s (until ready) and CPU ms per sim s after it, "
+          "sitl / autopilot / gcs")
+    for f in result["flights"]:
+        startup_s = f["startup_cpu_s"]
+        startup = " / ".join(f"{startup_s[n]:.2f}" if n in startup_s else "-" for n in names)
+        print(f"{f['controller']:<11}{startup:>22}   {_cpu_text(f['cpu_per_sim_s_after_startup'], names)}")
     if result["no_gcs"]:
         print("\nplant + autopilot, no ground station (bare listener)")
         print(f"{'controller':<11}{'IMU/physics Hz':>15}{'ground RTF':>11}{'hover RTF':>10}"

@@ -133,6 +133,11 @@ class Component:
         return lines[-1].strip() if lines else "(no output)"
 
     @property
+    def ready(self) -> bool:
+        """True once the readiness line has come."""
+        return self._ready.is_set()
+
+    @property
     def running(self) -> bool:
         """True while the process has not exited."""
         return self.process is not None and self.process.returncode is None
