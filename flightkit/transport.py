@@ -19,6 +19,7 @@ import asyncio
 import contextlib
 import errno
 import os
+import socket
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
@@ -87,13 +88,17 @@ class MavlinkUdp(asyncio.DatagramProtocol):
             local = (address.host, address.port)
         else:
             local = ("127.0.0.1" if address.host.startswith("127.") else "0.0.0.0", 0)
-        try:
-            _, protocol = await loop.create_datagram_endpoint(
-                lambda: cls(address, system_id, component_id, on_message), local_addr=local
-            )
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:  # bound here, not by the event loop: uvloop's bind error carries no errno to explain it
+            sock.bind(local)
         except OSError as exc:
+            sock.close()
             reason = "port in use" if exc.errno == errno.EADDRINUSE else exc.strerror
             raise AddressError(f"cannot bind {local[0]}:{local[1]} for {address}: {reason}") from None
+        sock.setblocking(False)
+        _, protocol = await loop.create_datagram_endpoint(
+            lambda: cls(address, system_id, component_id, on_message), sock=sock
+        )
         if on_message is None:
             protocol._queue = asyncio.Queue()
         return protocol
