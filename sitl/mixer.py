@@ -18,9 +18,26 @@ parallel to it); the reaction torques are couples, the same about any point.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from flightkit.airframe import Airframe
 from flightkit.frames import Vec3
+
+Wrench = tuple[float, float, float, float]
+"""(thrust N, roll N m, pitch N m, yaw N m)."""
+
+
+@njit(cache=True)
+def wrench(
+    b: float, lb: float, d: float, cx: float, cy: float, w1_sq: float, w2_sq: float, w3_sq: float, w4_sq: float
+) -> Wrench:
+    """Eq (10) with thrust coefficient ``b`` (N s²), arm × thrust coefficient ``lb`` (N m s²) and drag
+    torque coefficient ``d`` (N m s²) of the four squared rotor speeds (rad²/s²), about a centre of
+    gravity at (``cx``, ``cy``) m (body FRD) from the rotors' centre; compiled, as the plant's physics
+    step calls it."""
+    thrust = b * (w1_sq + w2_sq + w3_sq + w4_sq)
+    return (thrust, lb * (w4_sq - w2_sq) + cy * thrust, lb * (w1_sq - w3_sq) - cx * thrust,
+            d * (w2_sq + w4_sq - w1_sq - w3_sq))
 
 
 class Mixer:
@@ -33,19 +50,12 @@ class Mixer:
         self.drag_torque_coeff_nm_s2 = airframe.drag_torque_coeff_nm_s2
         self.cg_offset_frd_m = cg_offset_frd_m
 
-    def wrench(
-        self, w1_sq: float, w2_sq: float, w3_sq: float, w4_sq: float
-    ) -> tuple[float, float, float, float]:
+    def wrench(self, w1_sq: float, w2_sq: float, w3_sq: float, w4_sq: float) -> Wrench:
         """(thrust_n, roll_nm, pitch_nm, yaw_nm) of the four squared rotor speeds."""
-        lb = self.arm_thrust_coeff_nm_s2
-        d = self.drag_torque_coeff_nm_s2
         cx, cy, _ = self.cg_offset_frd_m
-        thrust = self.thrust_coeff_n_s2 * (w1_sq + w2_sq + w3_sq + w4_sq)
-        return (
-            thrust,
-            lb * (w4_sq - w2_sq) + cy * thrust,
-            lb * (w1_sq - w3_sq) - cx * thrust,
-            d * (w2_sq + w4_sq - w1_sq - w3_sq),
+        return wrench(
+            self.thrust_coeff_n_s2, self.arm_thrust_coeff_nm_s2, self.drag_torque_coeff_nm_s2, cx, cy,
+            w1_sq, w2_sq, w3_sq, w4_sq,
         )
 
     @property
