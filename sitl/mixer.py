@@ -29,7 +29,8 @@ Wrench = tuple[float, float, float, float]
 
 @njit(cache=True)
 def wrench(
-    b: float, lb: float, d: float, cx: float, cy: float, w1_sq: float, w2_sq: float, w3_sq: float, w4_sq: float
+    b: float, lb: float, d: float, cx: float, cy: float,
+    w1_sq: float, w2_sq: float, w3_sq: float, w4_sq: float,
 ) -> Wrench:
     """Eq (10) with thrust coefficient ``b`` (N s²), arm × thrust coefficient ``lb`` (N m s²) and drag
     torque coefficient ``d`` (N m s²) of the four squared rotor speeds (rad²/s²), about a centre of
