@@ -42,7 +42,7 @@ from autopilot.navigation.failsafe import FailsafeAction, FailsafeInputs, Failsa
 from autopilot.navigation.failure_detector import AttitudeFailure, FailureDetector
 from autopilot.navigation.geofence import Braking, Breach, FenceStatus, FenceZones, Geofence, zones_from_items
 from autopilot.navigation.land_detector import LandDetector, LandPhase
-from autopilot.navigation.launch_grid import PendingLaunch
+from autopilot.navigation.launch_grid import PendingLaunch, PendingModeChange
 from autopilot.navigation.mission_executor import MissionExecutor, MissionState, item_position_ned
 from autopilot.navigation.modes import FlightMode
 from autopilot.navigation.offboard import OffboardSetpoint
@@ -81,6 +81,7 @@ class Commander:
         self._failsafes = FailsafeLatches()
         self._guided_climb = False  # a takeoff climb flown in OFFBOARD, not yet announced complete
         self._pending_launch: PendingLaunch | None = None
+        self._pending_mode: PendingModeChange | None = None  # COM_MODE_GRID: a commanded change waiting
         self._dt_s = 0.0  # since the previous update
         self._offboard = offboard.OffboardFollower()
         self._offboard_signal = False  # setpoints arrive (COM_OF_LOSS_T, from the health flags)
@@ -265,6 +266,7 @@ class Commander:
         self._check_failsafes(health, attitude_failure)
         if not self._armed:
             return
+        self._change_mode_when_due(t_s)
         self._run_mode()
         self._check_auto_disarm()
         self._queue.prune(t_s)
@@ -412,11 +414,16 @@ class Commander:
         return self.set_mode(*modes.RTL)
 
     def set_mode(self, main: int, sub: int) -> CommandOutcome:
-        """Switch flight mode (e.g. a DO_SET_MODE decoded by :func:`~.modes.decode_set_mode`)."""
+        """Switch flight mode (e.g. a DO_SET_MODE decoded by :func:`~.modes.decode_set_mode`).
+
+        With COM_MODE_GRID > 0 a change in the air is accepted now and made at the grid's next instant
+        of vehicle time (a failsafe's mode change, a disarm or another command in between replaces it).
+        """
         mode = FlightMode(main, sub)
         if mode not in modes.SUPPORTED_MODES:
             return self._refuse("DENIED", f"Mode {mode.name} not supported")
         if mode == self._mode:
+            self._pending_mode = None
             return ACCEPTED
         if self._failsafes.estimator and mode != modes.LAND:
             return self._refuse("TEMPORARILY_REJECTED", "Mode refused: EKF failsafe, landing")
@@ -424,6 +431,16 @@ class Commander:
             return self._refuse("DENIED", "Mode refused: no mission")
         if mode in (modes.LAND, modes.RTL) and (not self._armed or self._detector.landed):
             return self._refuse("TEMPORARILY_REJECTED", f"{mode.name} refused: not in air")
+        grid_s = self._config.mode_grid_s
+        if grid_s > 0.0 and self._armed and not self._on_ground:
+            if mode == modes.MISSION and (refused := self._mission_fence_refusal(self._resume_index())):
+                return refused
+            self._pending_mode = PendingModeChange.on_grid(mode, self._t_s, grid_s)
+            return ACCEPTED
+        return self._switch_mode(mode)
+
+    def _switch_mode(self, mode: FlightMode) -> CommandOutcome:
+        """Make a mode change that passed :meth:`set_mode`'s checks."""
         if not self._armed:
             self._set_mode(mode)
         elif mode == modes.TAKEOFF:
@@ -613,6 +630,7 @@ class Commander:
         return 0 if self._mission.state == MissionState.COMPLETE else self._mission.current_index
 
     def _set_mode(self, mode: FlightMode) -> None:
+        self._pending_mode = None  # whatever set the mode now replaces a change waiting for COM_MODE_GRID
         if mode == self._mode:
             return
         if self._mode == modes.MISSION:
@@ -698,6 +716,7 @@ class Commander:
     def _disarm(self, why: str) -> None:
         self._armed = False
         self._pending_launch = None
+        self._pending_mode = None
         self._guided_climb = False
         self._offboard.forget()
         self._mission.pause()
@@ -795,6 +814,16 @@ class Commander:
                 self._enter_land()
             elif step.action == FailsafeAction.TERMINATE and self._armed:
                 self._disarm("flight termination")
+
+    def _change_mode_when_due(self, t_s: float) -> None:
+        """Make the mode change COM_MODE_GRID held back, once its instant has come."""
+        pending = self._pending_mode
+        if pending is None or not pending.due(t_s):
+            return
+        self._pending_mode = None
+        outcome = self._switch_mode(pending.mode)
+        if not outcome.accepted:
+            self._say(Severity.WARNING, outcome.reason)
 
     def _run_mode(self) -> None:
         t_s = self._t_s

@@ -38,6 +38,11 @@ class NavigationConfig:
         "MIS_LAUNCH_GRID", 0.0, 0.0, 10.0, "s",
         "A mission started on the ground climbs at the next multiple of this vehicle time (0: at once)",
     )
+    mode_grid_s: float = param(
+        "COM_MODE_GRID", 0.0, 0.0, 10.0, "s",
+        "A mode change commanded in the air takes effect at the next multiple of this vehicle time "
+        "(0: at once)",
+    )
     cruise_speed_mps: float = param(
         "MPC_XY_CRUISE", 2.0, 0.2, 12.0, "m/s", "Horizontal cruise speed of auto legs"
     )
