@@ -8,7 +8,7 @@ does; the frame's motor commands drive the plant for the next IMU period (lockst
 
 The mission is the one ``gcs fly-square`` uploads (:func:`gcs.square.square_mission`), read as the
 vehicle's mission server reads its items, and started at the vehicle time ``gcs fly-square`` starts
-it (:data:`gcs.fly_square.DEFAULT_START_AT_S`) once the pre-arm checks pass; the vehicle finds its
+it (:data:`gcs.flight.DEFAULT_START_AT_S`) once the pre-arm checks pass; the vehicle finds its
 origin and home from its own GPS fixes and estimate, as on the full stack.
 """
 
@@ -28,7 +28,7 @@ from flightkit.airframe import load_airframe
 from flightkit.home import Home
 from flightkit.simclock import USEC_PER_S
 from flightkit.transport import mavlink
-from gcs.fly_square import DEFAULT_START_AT_S
+from gcs.flight import DEFAULT_START_AT_S
 from gcs.square import PHASES, square_mission
 from sitl.plant import Plant, PlantConfig
 

@@ -24,7 +24,8 @@ from gcs.client import DEFAULT_URL, GcsError, Vehicle
 from gcs.client.modes import FlightMode
 from gcs.client.params import PARAM_ID_BYTES
 from gcs.client.statustext import joined_texts, severity_name
-from gcs.fly_square import DEFAULT_START_AT_S, EXIT_INTERRUPTED, SquareOptions, fly_and_log
+from gcs.flight import DEFAULT_START_AT_S, EXIT_INTERRUPTED
+from gcs.fly_square import SquareOptions, fly_and_log
 from gcs.progress import Progress
 from gcs.report import ReportError, write_report
 from gcs.wpl import WplError, read_wpl

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -12,16 +13,23 @@ from gcs.client import MissionItem
 from gcs.client.errors import enum_name
 from gcs.client.statustext import continued, joined_texts, severity_name
 from gcs.client.telemetry import from_heartbeat, landed_state_name
-from gcs.metrics import cross_track_m, square_corners_ne
-from gcs.square import PHASES
+from gcs.metrics import cross_track_m
 
 
 class FlightMonitor:
-    """Follows the flight from the vehicle's messages: stage, phase, item, armed and landed state."""
+    """Follows the flight from the vehicle's messages: stage, phase, item, armed and landed state.
 
-    def __init__(self, items: list[MissionItem], side_m: float) -> None:
+    ``phases`` names the flight phase of each mission item (none: ``flight`` while armed);
+    ``path_ne`` (k, 2) north/east m, if given, is the path the status line shows the cross-track
+    error to.
+    """
+
+    def __init__(
+        self, items: list[MissionItem], phases: Sequence[str] = (), path_ne: np.ndarray | None = None
+    ) -> None:
         self.items = items
-        self.corners_ne = square_corners_ne(side_m)
+        self.phases = tuple(phases)
+        self.path_ne = path_ne
         self.stage = "waiting for the vehicle"
         self.armed = False
         self.armed_seen = False
@@ -48,10 +56,10 @@ class FlightMonitor:
 
     @property
     def phase(self) -> str:
-        """ground / takeoff / leg1…leg4 / land / landed."""
+        """ground, the current item's phase (takeoff, leg1…leg4, land for the square), landed."""
         if not self.armed:
             return "landed" if self.armed_seen else "ground"
-        return PHASES[self.current_seq] if 0 <= self.current_seq < len(PHASES) else "flight"
+        return self.phases[self.current_seq] if 0 <= self.current_seq < len(self.phases) else "flight"
 
     def on_message(self, msg: mavlink.MAVLink_message) -> str | None:
         """Take one message; returns a line worth showing the user, if any."""
@@ -89,14 +97,16 @@ class FlightMonitor:
         return None
 
     def status_line(self, latest: dict[str, mavlink.MAVLink_message]) -> str:
-        """``phase  wp i/N  xte … m  alt … m  speed … m/s  mode`` from the newest estimate."""
+        """``phase  wp i/N  [xte … m]  alt … m  speed … m/s  mode`` from the newest estimate."""
         position = latest.get("LOCAL_POSITION_NED")
         parts = [f"{self.phase:<7}", f"wp {self.current_seq + 1}/{len(self.items)}"]
         if position is None:
             parts.append("no position yet")
         else:
-            xte = float(cross_track_m(np.array([[position.x, position.y]]), self.corners_ne)[0])
+            if self.path_ne is not None:
+                xte = float(cross_track_m(np.array([[position.x, position.y]]), self.path_ne)[0])
+                parts.append(f"xte {xte:5.2f} m")
             speed = math.hypot(position.vx, position.vy)
-            parts += [f"xte {xte:5.2f} m", f"alt {-position.z:5.2f} m", f"speed {speed:4.2f} m/s"]
+            parts += [f"alt {-position.z:5.2f} m", f"speed {speed:4.2f} m/s"]
             parts.append(f"t {position.time_boot_ms / 1e3:6.1f} s")
         return "  ".join([*parts, self.mode, self.landed_state.lower()])

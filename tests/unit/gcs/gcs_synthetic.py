@@ -15,7 +15,8 @@ import numpy as np
 from flightkit.frames import GRAVITY_MPS2, ned_to_geodetic, quat_from_euler
 from flightkit.transport import mavlink
 from gcs.csvlog import TelemetryCsv
-from gcs.fly_square import EXIT_OK, Outcome, SquareOptions, write_results
+from gcs.flight import EXIT_OK, Outcome
+from gcs.fly_square import SquareOptions, write_results
 from gcs.square import PHASES
 
 HOME = (47.397742, 8.545594, 488.0)

@@ -20,7 +20,8 @@ from pymavlink import mavutil
 from flightkit.addresses import LinkAddress
 from flightkit.frames import geodetic_to_ned
 from flightkit.transport import mavlink
-from gcs.fly_square import Outcome, SquareOptions, fly_and_log
+from gcs.flight import Outcome
+from gcs.fly_square import SquareOptions, fly_and_log
 from gcs.progress import Progress
 from tests.unit.gcs.gcs_vehicle_peer import PeerParam, VehiclePeer
 

@@ -6,9 +6,10 @@ import io
 
 from flightkit.home import Home
 from flightkit.transport import mavlink
+from gcs.metrics import square_corners_ne
 from gcs.monitor import FlightMonitor
 from gcs.progress import Progress
-from gcs.square import square_mission
+from gcs.square import PHASES, square_mission
 
 ARMED = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 DISARMED = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -16,7 +17,8 @@ MISSION_MODE = 4 << 16 | 4 << 24
 
 
 def monitor() -> FlightMonitor:
-    return FlightMonitor(square_mission(Home(47.4, 8.5, 488.0), 10.0, 5.0, 2.0), 10.0)
+    items = square_mission(Home(47.4, 8.5, 488.0), 10.0, 5.0, 2.0)
+    return FlightMonitor(items, PHASES, square_corners_ne(10.0))
 
 
 def feed(m: FlightMonitor, *msgs: mavlink.MAVLink_message) -> list[str | None]:
