@@ -105,15 +105,28 @@ async def _fly_or_stop(flight: Flight, run_dir: Path, campaign_id: str) -> tuple
     return flying.result() if not flying.cancelled() else None
 
 
+TIMED_COMMANDS = (
+    ("mission start", "--start-at", None, "start_at_s", "start_acked_vehicle_time_s"),
+    ("step", "its instant", "step", "step_at_s", "step_acked_vehicle_time_s"),
+    ("landing", "its instant", "step", "land_at_s", "land_acked_vehicle_time_s"),
+)
+"""(what, its instant's name, summary section (None: the top level), the instant's key, the key of its
+ACK's vehicle time): the commands a fly-* command sends ahead of a grid instant (gcs.flight,
+gcs.fly_step)."""
+
+
 def late_start(summary: dict[str, Any] | None, seed: int) -> str | None:
-    """Why a flight that landed is not its seed's flight (the start came after ``--start-at``), or None."""
-    if not summary or not summary.get("start_at_s") or summary.get("start_acked_vehicle_time_s") is None:
+    """Why a flight that landed is not its seed's flight (a timed command was acknowledged after its
+    instant: the mission start after ``--start-at``, fly-step's step or landing after theirs), or None."""
+    if not summary or not summary.get("start_at_s"):  # --start-at 0: no grid, nothing is timed
         return None
-    acked_s, start_at_s = summary["start_acked_vehicle_time_s"], summary["start_at_s"]
-    if acked_s <= start_at_s:
-        return None
-    return (f"mission start acknowledged at vehicle time {acked_s:.2f} s, after --start-at {start_at_s:g} s: "
-            f"not seed {seed}'s flight")
+    for what, instant, section, at_key, acked_key in TIMED_COMMANDS:
+        values = summary.get(section, {}) if section else summary
+        at_s, acked_s = values.get(at_key), values.get(acked_key)
+        if at_s is not None and acked_s is not None and acked_s > at_s:
+            return (f"{what} acknowledged at vehicle time {acked_s:.2f} s, after {instant} {at_s:g} s: "
+                    f"not seed {seed}'s flight")
+    return None
 
 
 def fly(flight: Flight, out_dir: str, campaign_id: str) -> dict[str, Any] | None:

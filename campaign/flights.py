@@ -129,6 +129,29 @@ def _file_digest(path: Path | None) -> str | None:
     return hashlib.sha256(path.read_bytes()).hexdigest() if path is not None else None
 
 
+def _condition_mission(spec: CampaignSpec, ci: int) -> list[str]:
+    """``gcs COMMAND FLAGS`` of condition ``ci``: the spec's [mission] flags with the condition's own in
+    their place or after them, checked by the ground station's parser with every controller."""
+    condition = spec.conditions[ci]
+    flags = dict(spec.mission)
+    flags.update(condition.mission)
+    mission = [spec.mission_command, *_flags(list(flags.items()))]
+    where = f"conditions[{ci}].mission" if condition.mission else "mission"
+    try:
+        parse_gcs(mission)
+    except ArgumentsRefused as exc:
+        key = _refused_key(where, [n for n, _ in condition.mission], str(exc))
+        if key == where:  # a flag of the spec's [mission], or none named
+            key = _refused_key("mission", [n for n, _ in spec.mission], str(exc))
+        raise fail(key, str(exc)) from None
+    for i, c in enumerate(spec.controllers):
+        try:
+            parse_gcs([*mission, "--controller", c.controller])
+        except ArgumentsRefused as exc:
+            raise fail(f"controllers[{i}]", f"gcs {spec.mission_command} ({where}): {exc}") from None
+    return mission
+
+
 def plan(spec: CampaignSpec) -> list[Flight]:
     """Every flight of ``spec`` (conditions × seeds × controllers), each checked by the programs' own
     parsers and the autopilot's parameter checks; :class:`SpecError` naming the key otherwise."""
@@ -145,28 +168,22 @@ def plan(spec: CampaignSpec) -> list[Flight]:
     options = gcs_options(spec.mission_command)
     if options is None:
         raise fail("mission.command", f"gcs has no command {spec.mission_command!r}")
-    for name, _ in spec.mission:
-        if _flag(name) not in options:
-            raise fail(f"mission.{name}", f"gcs {spec.mission_command} has no option {_flag(name)}")
+    for key, flags in (("mission", spec.mission), *((f"conditions[{ci}].mission", c.mission)
+                                                    for ci, c in enumerate(spec.conditions))):
+        for name, _ in flags:
+            if _flag(name) not in options:
+                raise fail(f"{key}.{name}", f"gcs {spec.mission_command} has no option {_flag(name)}")
     for ci, condition in enumerate(spec.conditions):
         for name, _ in condition.sitl:
             if _flag(name) not in sitl_options():
                 raise fail(f"conditions[{ci}].sitl.{name}", f"sitl has no option {_flag(name)}")
-    mission = [spec.mission_command, *_flags(list(spec.mission))]
-    try:
-        parse_gcs(mission)
-    except ArgumentsRefused as exc:
-        raise fail(_refused_key("mission", [n for n, _ in spec.mission], str(exc)), str(exc)) from None
-    for i, c in enumerate(spec.controllers):
-        try:
-            parse_gcs([*mission, "--controller", c.controller])
-        except ArgumentsRefused as exc:
-            raise fail(f"controllers[{i}]", f"gcs {spec.mission_command}: {exc}") from None
+    missions = [_condition_mission(spec, ci) for ci in range(len(spec.conditions))]
     digests = {c.name: _file_digest(c.params_file) for c in spec.controllers}
     sitl_cache: dict[tuple[str, ...], tuple[tuple[str, Scalar], ...]] = {}
     flights = []
     for ci, condition in enumerate(spec.conditions):
         ckey = f"conditions[{ci}]"
+        mission = missions[ci]
         for seed in spec.seeds:
             sitl = [(n, _resolve(v, seed, condition.name, f"sitl.{n}")) for n, v in condition.sitl]
             sitl_args = tuple(_flags(sitl))

@@ -16,6 +16,9 @@
     [[conditions]]
     name = "random"
     sitl = { mass_scale = { uniform = [0.8, 1.2] }, wind = [{ normal = [0, 1], bounds = [-3, 3] }, 0, 0] }
+    [[conditions]]
+    name = "north"
+    mission = { axis = "north", size = 2 }                          # the mission's flags, for this one
 
 A sitl value or a condition's parameter may be a distribution: ``{ uniform = [LOW, HIGH] }``,
 ``{ normal = [MEAN, STD], bounds = [LOW, HIGH] }`` (truncated to the bounds) or ``{ choice = [A, B,
@@ -157,11 +160,13 @@ class ControllerSpec:
 
 @dataclass(frozen=True)
 class ConditionSpec:
-    """One condition: sitl flags and autopilot parameters (each a value or a distribution)."""
+    """One condition: sitl flags and autopilot parameters (each a value or a distribution), and
+    ``[mission]`` flags of its own (in place of the spec's, or added to them)."""
 
     name: str
     sitl: tuple[tuple[str, Value], ...] = ()
     params: tuple[tuple[str, Value], ...] = ()
+    mission: tuple[tuple[str, Scalar], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -276,13 +281,22 @@ def _mission(raw: Any) -> tuple[str, tuple[tuple[str, Scalar], ...]]:
     if not isinstance(command, str) or not command.startswith("fly-"):
         raise fail("mission.command", f"{command!r} is not a gcs fly-* command")
     flags: dict[str, Scalar] = {"start_at": CAMPAIGN_START_AT_S, "no_plots": True}
+    flags.update(_mission_flags("mission", table))
+    return command, tuple(flags.items())
+
+
+def _mission_flags(key: str, table: dict[str, Any]) -> dict[str, Scalar]:
+    """The gcs flags of a mission table (``key``: where it is, for the errors)."""
+    flags: dict[str, Scalar] = {}
     for name, value in table.items():
         if name in CAMPAIGN_GCS_FLAGS:
-            raise fail(f"mission.{name}", CAMPAIGN_GCS_FLAGS[name])
+            raise fail(f"{key}.{name}", CAMPAIGN_GCS_FLAGS[name])
+        if name == "command":
+            raise fail(f"{key}.{name}", "the command is the spec's [mission] command, one per campaign")
         if not _scalar(value):
-            raise fail(f"mission.{name}", "must be a number, a string or a boolean")
+            raise fail(f"{key}.{name}", "must be a number, a string or a boolean")
         flags[name] = value
-    return command, tuple(flags.items())
+    return flags
 
 
 def _conditions(raw: Any) -> tuple[ConditionSpec, ...]:
@@ -294,13 +308,15 @@ def _conditions(raw: Any) -> tuple[ConditionSpec, ...]:
     for i, item in enumerate(raw):
         key = f"conditions[{i}]"
         table = _table(key, item)
-        _known(key, table, ("name", "sitl", "params"))
+        _known(key, table, ("name", "sitl", "params", "mission"))
         if "name" not in table:
             raise fail(f"{key}.name", "missing")
         out.append(ConditionSpec(
             _name(f"{key}.name", table["name"]),
             _flag_table(f"{key}.sitl", table.get("sitl", {}), CAMPAIGN_SITL_FLAGS, True),
             _params(f"{key}.params", table.get("params", {}), True),
+            tuple(_mission_flags(f"{key}.mission", _table(f"{key}.mission", table.get("mission", {})))
+                  .items()),
         ))
     names = [c.name for c in out]
     if dup := sorted({n for n in names if names.count(n) > 1}):

@@ -25,13 +25,18 @@ from gcs.client.modes import FlightMode
 from gcs.client.params import PARAM_ID_BYTES
 from gcs.client.statustext import joined_texts, severity_name
 from gcs.flight import DEFAULT_START_AT_S, EXIT_INTERRUPTED
-from gcs.fly_square import SquareOptions, fly_and_log
+from gcs.fly_square import SquareOptions
+from gcs.fly_square import fly_and_log as fly_square
+from gcs.fly_step import StepOptions
+from gcs.fly_step import fly_and_log as fly_step
 from gcs.progress import Progress
 from gcs.report import ReportError, write_report
+from gcs.step_metrics import AXES
 from gcs.wpl import WplError, read_wpl
 
 PROG = "gcs"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+FLY_COMMANDS = ("fly-square", "fly-step")
 
 
 def link_string(text: str) -> str:
@@ -72,6 +77,22 @@ def non_negative_int(text: str) -> int:
     return value
 
 
+def non_zero(text: str) -> float:
+    """argparse type: a finite number other than 0."""
+    value = finite(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must not be 0")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1."""
+    value = non_negative_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
 def param_name(text: str) -> str:
     """argparse type: a parameter name of at most PARAM_ID_BYTES (MAVLink's param_id)."""
     if len(text.encode()) > PARAM_ID_BYTES:
@@ -85,6 +106,20 @@ def flight_mode(text: str) -> FlightMode:
         return FlightMode.from_name(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _flight_options(fly: argparse.ArgumentParser) -> None:
+    """The options every fly-* command has."""
+    fly.add_argument("--controller", choices=controller_names(), help="set CTRL_TYPE first (default: keep)")
+    fly.add_argument("--out", type=Path, help="output folder (runs/<time>)")
+    fly.add_argument("--timeout", type=positive, default=300.0, help="wall-clock limit of the flight, s")
+    fly.add_argument("--seed", type=int, help="the plant's seed, recorded in summary.json")
+    fly.add_argument(
+        "--start-at", type=non_negative_int, default=DEFAULT_START_AT_S,
+        help=f"climb at this vehicle time, whole s since its boot ({DEFAULT_START_AT_S}; one seed is then "
+        "one flight); 0 = as soon as ready",
+    )
+    fly.add_argument("--no-plots", action="store_true", help="no PNG figures (logs and summary.json only)")
 
 
 def build_parser() -> OneLineArgumentParser:
@@ -110,16 +145,25 @@ def build_parser() -> OneLineArgumentParser:
     fly.add_argument("--side", type=positive, default=10.0, help="side of the square, m (10)")
     fly.add_argument("--alt", type=positive, default=5.0, help="altitude above home, m (5)")
     fly.add_argument("--speed", type=positive, default=2.0, help="ground speed on the legs, m/s (2)")
-    fly.add_argument("--controller", choices=controller_names(), help="set CTRL_TYPE first (default: keep)")
-    fly.add_argument("--out", type=Path, help="output folder (runs/<time>)")
-    fly.add_argument("--timeout", type=positive, default=300.0, help="wall-clock limit of the flight, s")
-    fly.add_argument("--seed", type=int, help="the plant's seed, recorded in summary.json")
-    fly.add_argument(
-        "--start-at", type=non_negative_int, default=DEFAULT_START_AT_S,
-        help=f"climb at this vehicle time, whole s since its boot ({DEFAULT_START_AT_S}; one seed is then "
-        "one flight); 0 = as soon as ready",
+    _flight_options(fly)
+
+    step = command(
+        "fly-step", "take off, hover, step the setpoint along one axis, hold, land; the step response",
+        connects=False,
     )
-    fly.add_argument("--no-plots", action="store_true", help="no PNG figures (logs and summary.json only)")
+    step.add_argument("--connect", type=link_string, default=DEFAULT_URL, help=f"link ({DEFAULT_URL})")
+    step.add_argument("--axis", choices=AXES, default="north", help="the stepped axis (north)")
+    step.add_argument(
+        "--size", type=non_zero, default=2.0, help="the step, m or degrees for yaw (2; NED: down + is lower)"
+    )
+    step.add_argument("--alt", type=positive, default=5.0, help="hover altitude above home, m (5)")
+    step.add_argument(
+        "--hover", type=positive_int, default=8, help="from the climb's start to the step, whole s (8)"
+    )
+    step.add_argument(
+        "--hold", type=positive_int, default=8, help="from the step to the landing, whole s (8)"
+    )
+    _flight_options(step)
 
     status = command("status", "show the vehicle's state")
     status.add_argument("--watch", action="store_true", help="keep one line updated until Ctrl-C")
@@ -157,14 +201,14 @@ def build_parser() -> OneLineArgumentParser:
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
-    """Make fly-square's output folder (``--out``) or check the file to download into, before any traffic
+    """Make a fly-* command's output folder (``--out``) or check the file to download into, before any traffic
     (``report`` makes its folder once the runs have been read)."""
-    if args.command == "fly-square":
+    if args.command in FLY_COMMANDS:
         args.out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
         try:
             args.out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            fail(f"{PROG} fly-square", f"argument --out: cannot make folder {args.out}: {exc.strerror}")
+            fail(f"{PROG} {args.command}", f"argument --out: cannot make folder {args.out}: {exc.strerror}")
     elif args.command == "mission" and args.action == "download":
         target: Path = args.file
         folder = target.parent
@@ -227,15 +271,20 @@ async def _run_connected(args: argparse.Namespace, action: Callable[[Vehicle], A
             print(f"vehicle {severity_name(severity)}: {text}", file=sys.stderr)
 
 
-def _fly_square(args: argparse.Namespace) -> int:
-    flight = (args.side, args.alt, args.speed, args.controller)
-    opts = SquareOptions(
-        args.connect, *flight, args.out, args.timeout, args.seed, start_at_s=args.start_at,
-        plots=not args.no_plots,
-    )
-    outcome = asyncio.run(fly_and_log(opts, Progress()))
+def _fly(args: argparse.Namespace) -> int:
+    """Run a fly-* command; its exit status."""
+    common = {
+        "controller": args.controller, "out_dir": args.out, "timeout_s": args.timeout, "seed": args.seed,
+        "start_at_s": args.start_at, "plots": not args.no_plots,
+    }
+    if args.command == "fly-square":
+        square = SquareOptions(args.connect, args.side, args.alt, args.speed, **common)
+        outcome = asyncio.run(fly_square(square, Progress()))
+    else:
+        step = StepOptions(args.connect, args.axis, args.size, args.alt, args.hover, args.hold, **common)
+        outcome = asyncio.run(fly_step(step, Progress()))
     if outcome.status != EXIT_OK:
-        print(f"{PROG} fly-square: error: {outcome.message}", file=sys.stderr)
+        print(f"{PROG} {args.command}: error: {outcome.message}", file=sys.stderr)
     return outcome.status
 
 
@@ -247,8 +296,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     setup_logging(PROG, args.verbose)
     prog = f"{PROG} {args.command}"
     try:
-        if args.command == "fly-square":
-            return _fly_square(args)
+        if args.command in FLY_COMMANDS:
+            return _fly(args)
         if args.command == "report":
             print(f"wrote {write_report(args.runs, args.out)}")
             return EXIT_OK

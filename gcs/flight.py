@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import math
 import time
 from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass
@@ -123,6 +124,11 @@ async def set_grid(vehicle: Vehicle, name: str, start_at_s: float, progress: Pro
         progress.note(f"no {name} ({exc}): the same seed may not repeat this flight exactly")
         return None
     return param.value
+
+
+def next_whole_s(t_s: float) -> float:
+    """The first instant of the :data:`GRID_S` grid after ``t_s`` (s), as the vehicle finds it."""
+    return (math.floor(t_s / GRID_S) + 1) * GRID_S
 
 
 def vehicle_time_s(msg: mavlink.MAVLink_message) -> float:

@@ -174,10 +174,10 @@ def samples(log: FlightLog, time_column: str, columns: list[str]) -> Samples:
     rows, time_s = rows[order], time_s[order]
     keep = np.concatenate(([True], np.diff(time_s) > 0)) if len(time_s) else np.zeros(0, dtype=bool)
     rows, time_s = rows[keep], time_s[keep]
-    return Samples(rows, time_s, _values_at(log, rows, columns))
+    return Samples(rows, time_s, values_at(log, rows, columns))
 
 
-def _values_at(log: FlightLog, rows: np.ndarray, columns: list[str]) -> np.ndarray:
+def values_at(log: FlightLog, rows: np.ndarray, columns: list[str]) -> np.ndarray:
     """``columns`` of ``rows`` (n, k): the other fields of a message whose samples are already known."""
     return np.column_stack([log[c][rows] for c in columns]) if len(rows) else np.zeros((0, len(columns)))
 
@@ -197,7 +197,7 @@ class StepResponse:
     settling_time_5pct_s: float | None
 
 
-def _crossing_time(time_s: np.ndarray, y: np.ndarray, i: int, level: float) -> float:
+def crossing_time(time_s: np.ndarray, y: np.ndarray, i: int, level: float) -> float:
     """When ``y`` reaches ``level`` between samples i − 1 and i (linear; sample i's time if i == 0)."""
     if i == 0 or y[i] == y[i - 1]:
         return float(time_s[i])
@@ -218,23 +218,28 @@ def step_response(time_s: np.ndarray, alt_m: np.ndarray, target_m: float) -> Ste
     lifted = np.nonzero(alt_m > liftoff_level)[0]
     if lifted.size == 0:
         return StepResponse(None, None, None, None, None)
-    t0 = _crossing_time(time_s, alt_m, int(lifted[0]), liftoff_level)
+    t0 = crossing_time(time_s, alt_m, int(lifted[0]), liftoff_level)
     rise_level = RISE_FRACTION * target_m
     risen = np.nonzero(alt_m >= rise_level)[0]
-    rise = _crossing_time(time_s, alt_m, int(risen[0]), rise_level) - t0 if risen.size else None
+    rise = crossing_time(time_s, alt_m, int(risen[0]), rise_level) - t0 if risen.size else None
     overshoot = max(0.0, (float(alt_m.max()) - target_m) / target_m * 100.0)
+    return StepResponse(
+        t0, rise, overshoot if risen.size else None,
+        settling_time(time_s, alt_m, target_m, 0.02, t0), settling_time(time_s, alt_m, target_m, 0.05, t0),
+    )
 
-    def settling(band: float) -> float | None:
-        outside = np.nonzero(np.abs(alt_m - target_m) > band * target_m)[0]
-        if outside.size == 0:
-            return 0.0
-        last_out = int(outside[-1])
-        if last_out == alt_m.size - 1:
-            return None
-        edge = target_m * (1.0 + band) if alt_m[last_out] > target_m else target_m * (1.0 - band)
-        return _crossing_time(time_s, alt_m, last_out + 1, edge) - t0
 
-    return StepResponse(t0, rise, overshoot if risen.size else None, settling(0.02), settling(0.05))
+def settling_time(time_s: np.ndarray, y: np.ndarray, target: float, band: float, t0_s: float) -> float | None:
+    """From ``t0_s`` until ``y`` (> 0 ``target``) enters ±``band`` × ``target`` of it for good (s,
+    interpolated at the band's edge); 0 if it never leaves, None if it is outside at the last sample."""
+    outside = np.nonzero(np.abs(y - target) > band * target)[0]
+    if outside.size == 0:
+        return 0.0
+    last_out = int(outside[-1])
+    if last_out == y.size - 1:
+        return None
+    edge = target * (1.0 + band) if y[last_out] > target else target * (1.0 - band)
+    return crossing_time(time_s, y, last_out + 1, edge) - t0_s
 
 
 def attitude_quats(euler_rad: np.ndarray) -> np.ndarray:
@@ -281,8 +286,7 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
     armed = log["armed"] == 1
     legs = np.isin(phase, LEG_PHASES)
     window = armed & (legs | (phase == TAKEOFF_PHASE)) & (np.cumsum(phase == LAND_PHASE) == 0)
-    truth = _position_samples(log, "truth", "truth_time_s")
-    est = _position_samples(log, "est", "est_pos_time_s")
+    truth, est = truth_and_estimate(log)
     corners = square_corners_ne(side_m)
 
     def step(s: Samples) -> StepResponse:
@@ -296,22 +300,13 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
     truth_step, est_step = step(truth), step(est)
     truth_xte, truth_straight = cross_track(truth)
     # roll and pitch rates come in the same message as the true position: the same samples
-    rates = _values_at(log, truth.rows, ["truth_p_radps", "truth_q_radps"])[legs[truth.rows]]
+    rates = values_at(log, truth.rows, ["truth_p_radps", "truth_q_radps"])[legs[truth.rows]]
     tilt_rate = np.linalg.norm(rates[truth_straight], axis=1)
     est_xte, est_straight = cross_track(est)
     on_legs_est = legs[est.rows]
     lateral = _lateral_error_m(log, est, corners)[on_legs_est][est_straight]
-
-    armed_est = armed[est.rows]
-    # in the vehicle's frame: est − truth + (home − takeoff); a log without the home error counts it 0
-    home_err = np.nan_to_num(_values_at(log, est.rows, list(HOME_ERROR_COLUMNS))[armed_est])
-    truth_at_est = interpolate_at(est.time_s[armed_est], truth.time_s, truth.values)
-    pos_err = est.values[armed_est] - truth_at_est + home_err
-    home_horizontal_m, home_vertical_m = _home_error_m(log, armed)
-    att_err = _attitude_error_rad(log, truth)
-    armed_times = log.time_s[armed]
     return {
-        "armed_time_s": float(armed_times[-1] - armed_times[0]) if armed_times.size > 1 else None,
+        "armed_time_s": armed_time_s(log),
         "takeoff_liftoff_time_s": truth_step.liftoff_time_s,
         "takeoff_rise_time_s": truth_step.rise_time_s,
         "takeoff_overshoot_pct": truth_step.overshoot_pct,
@@ -323,12 +318,7 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
         "cross_track_full_max_m": peak(truth_xte),
         "alt_legs_rmse_m": rms(-truth.values[legs[truth.rows], 2] - alt_m),
         "tilt_rate_straight_rms_dps": _deg(rms(tilt_rate)),
-        "ekf_pos_rmse_m": rms(np.linalg.norm(pos_err, axis=1)),
-        "ekf_pos_horizontal_rmse_m": rms(np.linalg.norm(pos_err[:, :2], axis=1)),
-        "ekf_pos_vertical_rmse_m": rms(pos_err[:, 2]),
-        "ekf_att_rmse_deg": _deg(rms(att_err)),
-        "home_error_horizontal_m": home_horizontal_m,
-        "home_error_vertical_m": home_vertical_m,
+        **estimator_error_metrics(log, truth, est),
         "est_cross_track_straight_rmse_m": rms(est_xte[est_straight]),
         "est_cross_track_straight_max_m": peak(est_xte[est_straight]),
         "est_ref_lateral_straight_rmse_m": rms(lateral),
@@ -338,6 +328,44 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
         "est_takeoff_overshoot_pct": est_step.overshoot_pct,
         "est_takeoff_settling_time_2pct_s": est_step.settling_time_2pct_s,
         "est_takeoff_settling_time_5pct_s": est_step.settling_time_5pct_s,
+        **solver_counts(log),
+    }
+
+
+def truth_and_estimate(log: FlightLog) -> tuple[Samples, Samples]:
+    """The samples of the true and of the estimated position (NED m)."""
+    return _position_samples(log, "truth", "truth_time_s"), _position_samples(log, "est", "est_pos_time_s")
+
+
+def armed_time_s(log: FlightLog) -> float | None:
+    """From the first to the last armed row (s); None with fewer than two."""
+    armed_times = log.time_s[log["armed"] == 1]
+    return float(armed_times[-1] - armed_times[0]) if armed_times.size > 1 else None
+
+
+def estimator_error_metrics(log: FlightLog, truth: Samples, est: Samples) -> dict[str, float | None]:
+    """The EKF's position and attitude errors while armed, and home's error (see the module docstring)."""
+    armed = log["armed"] == 1
+    armed_est = armed[est.rows]
+    # in the vehicle's frame: est − truth + (home − takeoff); a log without the home error counts it 0
+    home_err = np.nan_to_num(values_at(log, est.rows, list(HOME_ERROR_COLUMNS))[armed_est])
+    truth_at_est = interpolate_at(est.time_s[armed_est], truth.time_s, truth.values)
+    pos_err = est.values[armed_est] - truth_at_est + home_err
+    home_horizontal_m, home_vertical_m = _home_error_m(log, armed)
+    att_err = _attitude_error_rad(log, truth)
+    return {
+        "ekf_pos_rmse_m": rms(np.linalg.norm(pos_err, axis=1)),
+        "ekf_pos_horizontal_rmse_m": rms(np.linalg.norm(pos_err[:, :2], axis=1)),
+        "ekf_pos_vertical_rmse_m": rms(pos_err[:, 2]),
+        "ekf_att_rmse_deg": _deg(rms(att_err)),
+        "home_error_horizontal_m": home_horizontal_m,
+        "home_error_vertical_m": home_vertical_m,
+    }
+
+
+def solver_counts(log: FlightLog) -> dict[str, int | None]:
+    """The MPC's totals of QPs not solved and of steps the PID flew instead, as last logged."""
+    return {
         "mpc_solve_failures": last_count(log["mpc_solve_failures"]),
         "mpc_fallbacks": last_count(log["mpc_fallbacks"]),
     }
@@ -347,7 +375,7 @@ def _attitude_error_rad(log: FlightLog, truth: Samples) -> np.ndarray:
     """Attitude error angle at each estimated-attitude sample while armed, truth (the samples of the
     true position, which carry the true attitude too) interpolated to it."""
     names = ("roll_rad", "pitch_rad", "yaw_rad")
-    truth_euler = _values_at(log, truth.rows, [f"truth_{n}" for n in names])
+    truth_euler = values_at(log, truth.rows, [f"truth_{n}" for n in names])
     est = samples(log, "est_att_time_s", [f"est_{n}" for n in names])
     armed = log["armed"][est.rows] == 1
     truth_q = interpolate_quats(est.time_s[armed], truth.time_s, attitude_quats(truth_euler))
@@ -359,7 +387,7 @@ def _home_error_m(log: FlightLog, armed: np.ndarray) -> tuple[float | None, floa
     last = np.nonzero(armed)[0][-1:]
     if last.size == 0:
         return None, None
-    north, east, down = _values_at(log, last, list(HOME_ERROR_COLUMNS))[0]
+    north, east, down = values_at(log, last, list(HOME_ERROR_COLUMNS))[0]
     if not math.isfinite(down):
         return None, None
     return float(math.hypot(north, east)), -float(down)

@@ -18,6 +18,16 @@ import numpy as np
 from flightkit.controllers import CONTROLLERS
 from gcs.csvlog import FlightLog
 from gcs.metrics import square_corners_ne
+from gcs.step_metrics import (
+    HOVER_S,
+    RISE_FROM,
+    RISE_TO,
+    SETTLING_BANDS,
+    UNITS,
+    StepWindow,
+    normalised_response,
+    response_column,
+)
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -201,11 +211,60 @@ FIGURES: dict[str, Callable[[Sequence[Run]], Figure]] = {
 }
 
 
-def write_figures(runs: Sequence[Run], out_dir: Path, dpi: int = 110) -> list[Path]:
-    """Draw every figure into ``out_dir``; returns the files written."""
+TIME_SERIES_FIGURES = (
+    "fig2_controller_inputs.png", "fig3_body_rates.png", "fig4_velocities.png", "fig5_euler_angles.png"
+)
+"""The figures of FIGURES that any flight has (the others show the square)."""
+STEP_FIGURE = "step_response.png"
+DPI = 110
+
+
+def write_figures(
+    runs: Sequence[Run], out_dir: Path, names: Sequence[str] = tuple(FIGURES), dpi: int = DPI
+) -> list[Path]:
+    """Draw the figures ``names`` of :data:`FIGURES` (all by default) into ``out_dir``; returns the files
+    written."""
     written = []
-    for name, draw in FIGURES.items():
+    for name in names:
         target = out_dir / name
-        draw(runs).savefig(target, dpi=dpi)
+        FIGURES[name](runs).savefig(target, dpi=dpi)
         written.append(target)
     return written
+
+
+def step_figure(run: Run, window: StepWindow) -> Figure:
+    """The step response along its axis from the hover (truth, estimate, reference) over time from the
+    step, with the target's ±2 % / ±5 % bands and the 10 % and 90 % levels; below, the true roll/pitch
+    rate magnitude and yaw rate."""
+    fig = new_figure(figsize=(9, 6.4))
+    top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
+    log, unit = run.log, UNITS[window.axis]
+    t = log.time_s - window.step_s
+    shown = (t >= -HOVER_S) & (log.time_s <= window.end_s)
+    styles = {"truth": {"color": color_of(0, run)}, "est": {"color": "tab:gray"}, "ref": REFERENCE_STYLE}
+    for prefix, label in (("truth", "truth"), ("est", "estimate"), ("ref", "reference")):
+        r = normalised_response(log.time_s, log[response_column(prefix, window.axis)], window)
+        top.plot(t[shown], r[shown] * window.size, label=label, **styles[prefix])
+    for band, alpha in zip(SETTLING_BANDS, (0.25, 0.12), strict=True):
+        top.axhspan((1 - band) * window.size, (1 + band) * window.size, color="gray", alpha=alpha,
+                    label=f"target ±{band:.0%}")
+    for level in (RISE_FROM, RISE_TO):
+        top.axhline(level * window.size, color="gray", linewidth=0.6, linestyle=":")
+    top.set_ylabel(f"{window.axis} from the hover ({unit})")
+    top.legend(loc="lower right", fontsize="small")
+    top.set_title(f"Step of {window.size:g} {unit} {window.axis} ({run.label})")
+    tilt = np.hypot(log["truth_p_radps"], log["truth_q_radps"]) * DEG
+    bottom.plot(t[shown], tilt[shown], color=color_of(0, run), label="roll/pitch rate |(p, q)|")
+    bottom.plot(t[shown], np.abs(log["truth_r_radps"][shown]) * DEG, color="tab:gray", label="yaw rate |r|")
+    bottom.set_ylabel("truth (°/s)")
+    bottom.set_xlabel("time since the step (s)")
+    bottom.legend(loc="upper right", fontsize="small")
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+    return fig
+
+
+def write_step_figure(run: Run, window: StepWindow, target: Path, dpi: int = DPI) -> Path:
+    """Draw :func:`step_figure` into ``target``; returns it."""
+    step_figure(run, window).savefig(target, dpi=dpi)
+    return target

@@ -8,17 +8,19 @@ from contextlib import asynccontextmanager
 from gcs.client.commands import CommandClient
 from gcs.client.connection import DEFAULT_URL, Connection, Listener
 from gcs.client.mission import MissionClient
+from gcs.client.offboard import OffboardClient
 from gcs.client.params import ParamClient
 from gcs.client.telemetry import Telemetry, VehicleStatus, from_heartbeat
 
 
 class Vehicle:
-    """A vehicle on a link: ``commands``, ``mission``, ``params`` and ``telemetry`` services."""
+    """A vehicle on a link: ``commands``, ``mission``, ``offboard``, ``params`` and ``telemetry`` services."""
 
     def __init__(self, connection: Connection) -> None:
         self.connection = connection
         self.commands = CommandClient(connection)
         self.mission = MissionClient(connection)
+        self.offboard = OffboardClient(connection)
         self.params = ParamClient(connection, self.commands)
         self.telemetry = Telemetry(connection)
 

@@ -68,6 +68,21 @@ def test_a_changed_setting_changes_the_flights_settings_hash_only() -> None:
     assert one == {f.key: f.settings_hash for f in flights_of(BASE)}
 
 
+def test_a_condition_flies_the_mission_with_flags_of_its_own() -> None:
+    # GIVEN a step campaign whose conditions each step another axis
+    flights = flights_of(
+        'name = "t"\ncontrollers = ["pid"]\nseeds = [2000]\n[mission]\ncommand = "fly-step"\nalt = 5\n'
+        'size = 2\n[[conditions]]\nname = "north"\n[[conditions]]\nname = "down"\n'
+        'mission = { axis = "down", size = -2 }\n'
+    )
+    args = {f.condition: f.mission_args for f in flights}
+    # THEN each flies the spec's flags with its own in their place (a negative value as --flag=value)
+    common = ("fly-step", "--start-at=8", "--no-plots", "--alt=5")
+    assert args["north"] == (*common, "--size=2", "--controller", "pid", "--seed", "2000")
+    assert args["down"] == (*common, "--size=-2", "--axis=down", "--controller", "pid", "--seed", "2000")
+    assert flights[0].settings_hash != flights[1].settings_hash
+
+
 HEAD = 'name = "t"\ncontrollers = ["mpc", "pid"]\nseeds = [0, 1, 2]\n'
 COND = HEAD + '[[conditions]]\nname = "a"\n'
 
@@ -102,6 +117,12 @@ COND = HEAD + '[[conditions]]\nname = "a"\n'
         (HEAD + '[mission]\nout = "x"\n', "mission.out: set by the campaign"),
         (HEAD + "[mission]\nsid = 4\n", "mission.sid: gcs fly-square has no option --sid"),
         (HEAD + '[mission]\ncommand = "fly-circle"\n', "mission.command: gcs has no command 'fly-circle'"),
+        (COND + "mission = { sid = 4 }\n", "conditions[0].mission.sid: gcs fly-square has no option --sid"),
+        (COND + "mission = { speed = 0 }\n", "conditions[0].mission.speed: argument --speed: '0' must be"),
+        (COND + 'mission = { command = "fly-step" }\n', "conditions[0].mission.command: the command is the"),
+        (COND + "mission = { seed = 3 }\n", "conditions[0].mission.seed: set by seeds"),
+        (HEAD + '[mission]\ncommand = "fly-step"\n[[conditions]]\nname = "a"\nmission = { axis = "up" }\n',
+         "conditions[0].mission.axis: argument --axis: invalid choice: 'up'"),
         ("name = \n", "not TOML: "),
     ],
 )
@@ -146,4 +167,4 @@ def test_the_benchmark_campaigns_can_be_flown(path: Path) -> None:
     from campaign.spec import load_spec
 
     flights = plan(load_spec(path))
-    assert flights and all(f.mission_args[0] == "fly-square" for f in flights)
+    assert flights and all(f.mission_args[0] in ("fly-square", "fly-step") for f in flights)
