@@ -1,13 +1,14 @@
 """``campaign report DIR``: DIR/report.md and PNG plots from DIR/results.parquet.
 
-report.md: the flights (ok / failed / timeout), a robustness table (straight-leg cross-track RMSE on
-the estimate and on truth per condition, with the paired per-seed ratios and their 95 % bootstrap
-intervals), per condition every metric per controller (mean ± std) with the paired ratios, the pass
-rates of the paper's claims (:mod:`campaign.stats`), and every failed flight with its reason.
+report.md: the flights (ok / failed / timeout), a headline table (:data:`HEADLINES`: for square
+flights the straight-leg cross-track RMSE, for step flights the ±5 % settling time; on truth and on the
+estimate per condition, with the paired per-seed ratios and their 95 % bootstrap intervals), per
+condition every metric per controller (mean ± std) with the paired ratios, the pass rates of the
+paper's claims that the flights measure (:mod:`campaign.stats`), and every failed flight with its reason.
 
 Plots, per condition: ``dist_<condition>.png`` (each metric's distribution per controller, box and
-points), ``cdf_<condition>.png`` (the straight-leg cross-track RMSE on truth and on the estimate);
-``ratios.png``: the paired ratios of those two across the conditions.
+points), ``cdf_<condition>.png`` (the headline metric on truth and on the estimate); ``ratios.png``:
+the paired ratios of those two across the conditions.
 """
 
 from __future__ import annotations
@@ -36,12 +37,18 @@ from campaign.stats import (
 )
 from gcs.metrics import METRICS
 from gcs.plots import controller_color, new_figure
+from gcs.step_metrics import STEP_METRICS
 
 REPORT = "report.md"
-STRAIGHT_RMSE = ("cross_track_straight_rmse_m", "est_cross_track_straight_rmse_m")
-"""The robustness table's and the CDFs' metrics: on truth, on the estimate."""
-LABELS = {m.key: m.label for m in METRICS}
-DIGITS = {m.key: m.digits for m in METRICS}
+HEADLINES = (
+    ("Robustness: straight-leg cross-track RMSE (m)",
+     ("cross_track_straight_rmse_m", "est_cross_track_straight_rmse_m")),
+    ("Step response: settling time ±5 % (s)", ("step_settling_time_5pct_s", "est_step_settling_time_5pct_s")),
+)
+"""(title, (metric on truth, on the estimate)) of the headline table and the CDFs: the first one the
+flights have (square flights, step flights)."""
+LABELS = {m.key: m.label for m in (*METRICS, *STEP_METRICS)}
+DIGITS = {m.key: m.digits for m in (*METRICS, *STEP_METRICS)}
 PANEL_IN = 2.6
 TITLE_CHARS = 36
 
@@ -71,6 +78,12 @@ def load(out_dir: Path) -> tuple[str, Rows, list[str], list[str]]:
     controllers = _order(list(dict.fromkeys(r["controller"] for r in rows)), record.get("controllers", []))
     conditions = _order(list(dict.fromkeys(r["condition"] for r in rows)), record.get("conditions", []))
     return record.get("name", out_dir.name), rows, controllers, conditions
+
+
+def headline(rows: Rows) -> tuple[str, tuple[str, str]]:
+    """The entry of :data:`HEADLINES` whose metrics the ok rows have (the first if none has)."""
+    ok = ok_rows(rows)
+    return next((h for h in HEADLINES if any(values(ok, m).size for m in h[1])), HEADLINES[0])
 
 
 def metric_keys(rows: Rows) -> list[str]:
@@ -146,12 +159,13 @@ def markdown(name: str, rows: Rows, controllers: list[str], conditions: list[str
         "",
     ]
     pairs = _pairs(controllers)
-    lines += ["## Robustness: straight-leg cross-track RMSE (m)", ""]
+    title, pair = headline(rows)
+    lines += [f"## {title}", ""]
     header = ["condition"]
-    for metric in STRAIGHT_RMSE:
-        where = "truth" if metric == STRAIGHT_RMSE[0] else "est."
+    for metric in pair:
+        where = "truth" if metric == pair[0] else "est."
         header += [f"{c} {where}" for c in controllers] + [f"{a}/{b} {where}" for a, b in pairs]
-    body = [[c, *(x for m in STRAIGHT_RMSE for x in _cells(rows, c, controllers, m))] for c in conditions]
+    body = [[c, *(x for m in pair for x in _cells(rows, c, controllers, m))] for c in conditions]
     lines += [*_table(header, body), ""]
     metrics = metric_keys(rows)
     for condition in conditions:
@@ -164,7 +178,8 @@ def markdown(name: str, rows: Rows, controllers: list[str], conditions: list[str
     lines += ["## The paper's claims: pass rates", ""]
     header = ["claim", "condition", *controllers]
     body = []
-    for claim in FLIGHT_CLAIMS:
+    measured = set(metrics)  # a claim no flight measures has no row
+    for claim in (c for c in FLIGHT_CLAIMS if c.metric in measured):
         for condition in conditions:
             cells = []
             for c in controllers:
@@ -175,7 +190,7 @@ def markdown(name: str, rows: Rows, controllers: list[str], conditions: list[str
     if pairs:
         header = ["claim", "condition", *(f"{a} below {b}" for a, b in pairs)]
         body = []
-        for claim in PAIRED_CLAIMS:
+        for claim in (c for c in PAIRED_CLAIMS if c.metric in measured):
             for condition in conditions:
                 cells = []
                 for a, b in pairs:
@@ -244,7 +259,8 @@ def _distribution_figure(
 
 def _cdf_figure(rows: Rows, condition: str, controllers: list[str], path: Path) -> None:
     fig = new_figure(figsize=(9, 3.5))
-    for ax, metric in zip(fig.subplots(1, 2), STRAIGHT_RMSE, strict=True):
+    title, pair = headline(rows)
+    for ax, metric in zip(fig.subplots(1, 2), pair, strict=True):
         for i, c in enumerate(controllers):
             v = np.sort(values(ok_rows(_select(rows, condition, c)), metric))
             if v.size:
@@ -255,7 +271,7 @@ def _cdf_figure(rows: Rows, condition: str, controllers: list[str], path: Path) 
         ax.grid(alpha=0.3)
         if ax.get_lines():
             ax.legend(fontsize=8)
-    fig.suptitle(f"{condition}: CDF of the straight-leg cross-track RMSE")
+    fig.suptitle(f"{condition}: CDF of the {title.split(': ', 1)[-1]}")
     fig.savefig(path, dpi=80)
 
 
@@ -264,7 +280,7 @@ def _ratio_figure(rows: Rows, controllers: list[str], conditions: list[str], pat
     if not pairs:
         return False
     fig = new_figure(figsize=(9, 0.5 * len(conditions) * len(pairs) + 1.5))
-    for ax, metric in zip(fig.subplots(1, 2, sharey=True), STRAIGHT_RMSE, strict=True):
+    for ax, metric in zip(fig.subplots(1, 2, sharey=True), headline(rows)[1], strict=True):
         labels = []
         for k, (condition, (a, b)) in enumerate(itertools.product(conditions, pairs)):
             r = _ratio(rows, condition, a, b, metric)

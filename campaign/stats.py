@@ -69,6 +69,8 @@ class PairedClaim:
 FLIGHT_CLAIMS = (
     FlightClaim("altitude reached within 4 s (rise to 95 %)", "takeoff_rise_time_s", 4.0),
     FlightClaim("stable by 5 s (inside ±2 %)", "takeoff_settling_time_2pct_s", 5.0),
+    FlightClaim("stable within 1 s of a step (inside ±5 %, estimate)", "est_step_settling_time_5pct_s", 1.0),
+    FlightClaim("stable within 1 s of a step (inside ±5 %, truth)", "step_settling_time_5pct_s", 1.0),
 )
 PAIRED_CLAIMS = (
     PairedClaim("lower steady-state error: straight-leg cross-track RMSE, estimate",
@@ -77,6 +79,9 @@ PAIRED_CLAIMS = (
                 "cross_track_straight_rmse_m"),
     PairedClaim("lower altitude error on the legs (truth)", "alt_legs_rmse_m"),
     PairedClaim("faster convergence: takeoff settling ±2 %", "takeoff_settling_time_2pct_s"),
+    PairedClaim("faster response: step rise 10–90 % (truth)", "step_rise_time_s"),
+    PairedClaim("faster convergence: step settling ±5 % (estimate)", "est_step_settling_time_5pct_s"),
+    PairedClaim("faster convergence: step settling ±5 % (truth)", "step_settling_time_5pct_s"),
 )
 """The paper's claims, as the summary.json metrics measure them (docs/results.md)."""
 

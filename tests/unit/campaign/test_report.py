@@ -59,3 +59,23 @@ def test_a_folder_without_results_is_one_line(tmp_path: Path, capsys: pytest.Cap
     assert exc.value.code == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"campaign: error: {tmp_path}: no results.parquet")
+
+
+def test_a_step_campaign_heads_its_report_with_the_settling_time_and_its_claims(tmp_path: Path) -> None:
+    # GIVEN rows of step flights (fly-step's metrics, no square): the LQR settles faster than the PID
+    spec = ('name = "s"\ncontrollers = ["lqr", "pid"]\nseeds = { from = 2000, count = 4 }\n[mission]\n'
+            'command = "fly-step"\n[[conditions]]\nname = "north"\n')
+    results = Results(tmp_path)
+    for f in plan(parse_spec(spec)):
+        settle_s = (0.8 if f.controller == "lqr" else 1.6) + 0.01 * (f.seed - 2000)
+        metrics = {"step_settling_time_5pct_s": settle_s + 0.2, "est_step_settling_time_5pct_s": settle_s,
+                   "step_rise_time_s": 0.5, "est_step_rise_time_s": 0.5}
+        results.add(flight_row(f, "ok", "", 8.0, "tcp://w", {"metrics": metrics}, str(f.run_path)))
+    assert main(["report", str(tmp_path)]) == 0
+    text = (tmp_path / "report.md").read_text()
+    # THEN the headline is the settling time, the step claims are rated and the square's are left out
+    assert "## Step response: settling time ±5 % (s)" in text and "Robustness" not in text
+    assert "| stable within 1 s of a step (inside ±5 %, estimate) | north | 4/4 (100 %) | 0/4 (0 %) |" in text
+    assert "| step settling time ±5 %, on the estimate (s) |" in text
+    assert "altitude reached within 4 s" not in text
+    assert "4/4 seeds" in text  # the LQR below the PID in every seed
