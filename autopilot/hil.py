@@ -6,7 +6,8 @@ HIL_GPS into :mod:`autopilot.topics` samples (GPS fixes geodetic, as the receive
 estimator places them in its frame), hands each IMU frame to the flight core and answers it
 with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``; only then does the
 handler do the frame's remaining work (telemetry), while the plant already computes the next frame.
-A re-sent frame (same ``time_usec``) is answered with the same controls and not run again.
+A re-sent frame (same ``time_usec``) is answered with the same controls and not run again; its
+HIL_GPS (the same fix again) is not taken again either.
 HIL_STATE_QUATERNION (truth) is passed on for relaying only; it never reaches the estimator.
 BATTERY_STATUS (the plant's pack monitor) becomes a :class:`~autopilot.topics.BatterySample`.
 """
@@ -66,6 +67,7 @@ class HilLink:
         self.frames_run = 0
         self.frames_repeated = 0
         self._last_frame_us = -1
+        self._last_gps_us = -1
         self._last_answer: mavlink.MAVLink_message | None = None
         self._heartbeat_task: asyncio.Task[None] | None = None
 
@@ -130,6 +132,9 @@ class HilLink:
             self.handler.on_battery(battery_sample(msg, max(self._last_frame_us, 0)))
 
     def _on_gps(self, msg: mavlink.MAVLink_hil_gps_message) -> None:
+        if msg.time_usec == self._last_gps_us:  # the fix of a re-sent frame: taken once, as the frame
+            return
+        self._last_gps_us = msg.time_usec
         self.handler.on_gps(gnss_fix(msg))
 
     def _on_sensor(self, msg: mavlink.MAVLink_hil_sensor_message, link: MavlinkUdp) -> None:
