@@ -12,11 +12,11 @@ the study lives in ``OUT/study.db`` and a rerun continues it up to ``--trials``)
 Each trial has two objectives, both means over its flights and both on truth or on what the
 controller commanded, never on the estimate: the straight-leg cross-track RMSE (m) and the
 roll/pitch rate RMS on the straight legs (°/s, the control activity). A flight that is not ``ok``
-scores :data:`FAILED_RMSE_M` and :data:`FAILED_RATE_DPS`. optuna's multi-objective TPE (seeded)
-searches the front of the two, so each controller has a front, not a point. For each weight ``w`` of
-``--weights`` the trial of least ``rmse + w × rate`` is written as ``bench/tuned/<controller>-w<w>.params``
-(QGroundControl's format: ``autopilot --params`` and a campaign's ``params_file`` take it), and
-``OUT/front.md`` lists the front.
+scores :data:`FAILED_RMSE_M` and :data:`FAILED_RATE_DPS`. Trial 0 is the shipped defaults; then
+optuna's multi-objective TPE (seeded) searches the front of the two, so each controller has a front,
+not a point. For each weight ``w`` of ``--weights`` the trial of least ``rmse + w × rate`` is written
+as ``bench/tuned/<controller>-w<w>.params`` (QGroundControl's format: ``autopilot --params`` and a
+campaign's ``params_file`` take it), and ``OUT/front.md`` lists the front.
 
 The search space of a controller is a TOML file of ``NAME = { low = L, high = H, log = true }``
 (:data:`SPACES`; ``--space`` for another), each bound within the parameter's own range.
@@ -28,6 +28,7 @@ import argparse
 import dataclasses
 import math
 import tomllib
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -59,6 +60,9 @@ FAILED_RMSE_M = 1.0
 FAILED_RATE_DPS = 100.0
 """Score of a flight that is not ok, on the activity axis (°/s)."""
 SAMPLER_SEED = 0
+STARTUP_TRIALS = 4
+"""Random trials after the defaults before TPE models the front (optuna's default is 10: most of a
+small budget)."""
 DEFAULT_WEIGHTS = (0.0, 0.002, 0.005, 0.01)
 PROG = "python -m bench.tune"
 
@@ -97,6 +101,16 @@ def load_space(path: Path) -> tuple[Dimension, ...]:
     if not dims:
         raise ValueError(f"{path}: no parameters")
     return tuple(dims)
+
+
+def defaults(space: tuple[Dimension, ...]) -> dict[str, float]:
+    """The autopilot's default of each dimension, clipped into its search range."""
+    values = {}
+    for d in space:
+        spec = param_spec(d.name)
+        assert spec is not None  # load_space checked the names
+        values[d.name] = min(max(float(spec.default), d.low), d.high)
+    return values
 
 
 def trial_params(trial: optuna.trial.BaseTrial, space: tuple[Dimension, ...]) -> dict[str, float]:
@@ -228,10 +242,14 @@ def main(argv: list[str] | None = None) -> int:
     _check_seeds(base, args.spec)
     out.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)  # multivariate TPE
     study = optuna.create_study(
         study_name=args.controller, storage=f"sqlite:///{out / 'study.db'}", load_if_exists=True,
-        directions=["minimize", "minimize"], sampler=optuna.samplers.TPESampler(seed=SAMPLER_SEED),
+        directions=["minimize", "minimize"], sampler=optuna.samplers.TPESampler(
+            seed=SAMPLER_SEED, n_startup_trials=STARTUP_TRIALS, multivariate=True),
     )
+    if not study.trials:
+        study.enqueue_trial(defaults(space))  # trial 0: the shipped values
     with runner.connect(args.scheduler, args.workers) as client:
         fly_trials(study, client, base, space, args.controller, out, args.trials)
     (out / "front.md").write_text(
