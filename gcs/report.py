@@ -51,8 +51,14 @@ def load_runs(folders: Sequence[Path]) -> list[RunRecord]:
                 raise ReportError(f"{folder}: no {name} (not a fly-square run folder)")
         try:
             summary = read_summary(folder / "summary.json")
+        except (OSError, ValueError) as exc:
+            raise ReportError(f"{folder / 'summary.json'}: unreadable ({exc!r})") from None
+        if "step" in summary:
+            raise ReportError(f"{folder}: a fly-step run (gcs report compares fly-square runs; "
+                              "campaign report compares steps)")
+        try:
             side_m, alt_m = float(summary["square"]["side_m"]), float(summary["square"]["alt_m"])
-        except (OSError, ValueError, KeyError, TypeError) as exc:
+        except (ValueError, KeyError, TypeError) as exc:
             raise ReportError(f"{folder / 'summary.json'}: unreadable ({exc!r})") from None
         summaries.append((folder, summary, side_m, alt_m))
     controllers = [summary.get("controller") for _, summary, _, _ in summaries]

@@ -122,4 +122,11 @@ def test_the_same_seed_flies_the_same_step(flights: list[tuple[int, Path]]) -> N
     first, second = (summary_of(out) for _, out in flights)
     assert flights[1][0] == 0, second["message"]
     flown = {k: v for k, v in first["metrics"].items() if k not in SINCE_ARMING}
-    assert {k: second["metrics"][k] for k in flown} == pytest.approx(flown, rel=1e-9, abs=1e-12)
+    again = {k: second["metrics"][k] for k in flown}
+    assert {k for k, v in again.items() if v is None} == {k for k, v in flown.items() if v is None}
+    numbers = {k: v for k, v in flown.items() if v is not None}
+    assert {k: again[k] for k in numbers} == pytest.approx(numbers, rel=1e-9, abs=1e-12)
+    def flown_step(summary: dict[str, Any]) -> dict[str, Any]:  # the ACKs follow the station's timing
+        return {k: v for k, v in summary["step"].items() if "acked" not in k}
+
+    assert flown_step(second) == flown_step(first)  # the same hover, setpoint and instants

@@ -106,6 +106,8 @@ def test_report_on_a_folder_that_is_not_a_run_is_a_usage_error(
     [
         (lambda run: (run / "summary.json").write_text("{bad"), "summary.json: unreadable (JSONDecodeError"),
         (lambda run: (run / "telemetry.csv").write_text("a,b\n1,2\n"), "no time_s column"),
+        (lambda run: (run / "summary.json").write_text('{"step": {"axis": "north"}}'),
+         "a fly-step run (gcs report compares fly-square runs"),
     ],
 )
 def test_a_damaged_run_folder_is_one_line_and_status_2(
