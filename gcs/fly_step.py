@@ -16,11 +16,11 @@ The flight, on the vehicle's clock (S = ``--start-at``, whole seconds):
 - landed and disarmed: the flight succeeded.
 
 So the ground station's timing never enters the flight: one seed is one flight. With ``--start-at 0``
-no grid is set, each command acts when it arrives, and the step instant is taken as the vehicle time
-just after the OFFBOARD switch was acknowledged. Logs as ``gcs fly-square``'s (telemetry.csv's
-``phase`` is ``flight`` while armed); summary.json has the step's settings and instants under
-``step`` and its metrics (:mod:`gcs.step_metrics`) with the estimator's; figures unless
-``--no-plots``.
+no grid is set (nor on a vehicle without COM_MODE_GRID), each command acts when it arrives, and the
+step instant is taken as the vehicle time just after the OFFBOARD switch was acknowledged. Logs as
+``gcs fly-square``'s (telemetry.csv's ``phase`` is ``flight`` while armed); summary.json has the
+step's settings and instants under ``step`` and its metrics (:mod:`gcs.step_metrics`) with the
+estimator's; figures unless ``--no-plots``.
 """
 
 from __future__ import annotations
@@ -100,12 +100,11 @@ async def _wait_mode(vehicle: Vehicle, mode: FlightMode, what: str) -> None:
 
 
 async def _timed_command(
-    vehicle: Vehicle, monitor: FlightMonitor, progress: Progress, opts: StepOptions, at_s: float, what: str,
+    vehicle: Vehicle, monitor: FlightMonitor, progress: Progress, gridded: bool, at_s: float, what: str,
     command: Any,
 ) -> float:
     """Send ``command()`` so that the mode grid makes it at vehicle time ``at_s`` (0.9 s before it; at
     ``at_s`` without a grid); the vehicle time just after its ACK."""
-    gridded = opts.start_at_s > 0
     send_s = at_s - START_LEAD_S if gridded else at_s
     monitor.stage = f"waiting for vehicle time {send_s:g} s ({what})"
     await wait_vehicle_time(vehicle, send_s)
@@ -123,8 +122,9 @@ async def _timed_command(
 async def _step_and_land(
     vehicle: Vehicle, monitor: FlightMonitor, progress: Progress, opts: StepOptions, step: dict[str, Any]
 ) -> None:
-    """From the hover: the step at ``step["step_at_s"]``, the landing at ``step["land_at_s"]``."""
-    gridded = opts.start_at_s > 0
+    """From the hover: the step at ``step["step_at_s"]``, the landing at ``step["land_at_s"]`` (on the
+    vehicle's COM_MODE_GRID if it has one: ``step["mode_grid_s"]``)."""
+    gridded = bool(step["mode_grid_s"])
     check_s = step["step_at_s"] - (START_LEAD_S if gridded else 0.0)
     monitor.stage = f"climbing and hovering until vehicle time {check_s:g} s"
     await wait_vehicle_time(vehicle, check_s)
@@ -140,7 +140,7 @@ async def _step_and_land(
     step["setpoint_ned_m"], step["setpoint_yaw_rad"] = list(target.pos_ned_m), target.yaw_rad
     async with vehicle.offboard.streaming(target):
         acked_s = await _timed_command(
-            vehicle, monitor, progress, opts, step["step_at_s"], "the step (OFFBOARD)",
+            vehicle, monitor, progress, gridded, step["step_at_s"], "the step (OFFBOARD)",
             lambda: vehicle.commands.set_mode(OFFBOARD),
         )
         step["step_acked_vehicle_time_s"] = acked_s
@@ -148,7 +148,7 @@ async def _step_and_land(
         what = f"{opts.size:g} {UNITS[opts.axis]} {opts.axis}"
         progress.note(f"step of {what} at vehicle time {step['step_time_s']:g} s")
         acked_s = await _timed_command(
-            vehicle, monitor, progress, opts, step["land_at_s"], "the landing", vehicle.commands.land
+            vehicle, monitor, progress, gridded, step["land_at_s"], "the landing", vehicle.commands.land
         )
         step["land_acked_vehicle_time_s"] = acked_s
         step["land_time_s"] = _effective_s(step["land_at_s"], acked_s, gridded)
