@@ -2,7 +2,7 @@
 
     name = "robustness"
     timeout_s = 300                        # wall-clock limit of one flight (default 300)
-    controllers = ["mpc", "pid"]           # flightkit.controllers names, or tables:
+    controllers = ["mpc", "pid"]           # flightkit.controllers names, "all" (every one), or tables:
     # [[controllers]]  name = "mpc-1x"  controller = "mpc"  params = { LMPC_Q_POS_XY = 40 }
     #                  params_file = "bench/tuned/mpc.params"   (passed as autopilot --params)
     seeds = [0, 1, 2]                      # or { from = 0, count = 30 }
@@ -41,6 +41,8 @@ from typing import Any
 import numpy as np
 from scipy.stats import truncnorm
 
+from flightkit.controllers import controller_names
+
 Scalar = bool | int | float | str
 CAMPAIGN_START_AT_S = 8
 """The campaign's ``gcs fly-* --start-at`` (vehicle s) unless a spec sets ``start_at``: the earliest
@@ -60,6 +62,9 @@ CAMPAIGN_GCS_FLAGS = {
 }
 CAMPAIGN_PARAMS = {"CTRL_TYPE": "set by controllers"}
 TOP_KEYS = ("name", "timeout_s", "controllers", "seeds", "mission", "conditions")
+EVERY_CONTROLLER = "all"
+"""``controllers = "all"``: every controller of flightkit.controllers, in CTRL_TYPE order (a controller
+registered later joins the campaign with no change to the spec)."""
 
 
 class SpecError(ValueError):
@@ -220,8 +225,10 @@ def _params(key: str, raw: Any, distributions: bool) -> tuple[tuple[str, Any], .
 
 
 def _controllers(raw: Any) -> tuple[ControllerSpec, ...]:
+    if raw == EVERY_CONTROLLER:
+        return tuple(ControllerSpec(name, name) for name in controller_names())
     if not isinstance(raw, list) or not raw:
-        raise fail("controllers", "must be a non-empty list of names or tables")
+        raise fail("controllers", f"must be {EVERY_CONTROLLER!r} or a non-empty list of names or tables")
     out = []
     for i, item in enumerate(raw):
         key = f"controllers[{i}]"

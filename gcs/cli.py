@@ -109,6 +109,14 @@ def build_parser() -> OneLineArgumentParser:
     fly.add_argument("--side", type=positive, default=10.0, help="side of the square, m (10)")
     fly.add_argument("--alt", type=positive, default=5.0, help="altitude above home, m (5)")
     fly.add_argument("--speed", type=positive, default=2.0, help="ground speed on the legs, m/s (2)")
+    fly.add_argument(
+        "--acc", type=positive,
+        help="the reference's horizontal acceleration limit, m/s^2: sets MPC_ACC_HOR first (default: keep)",
+    )
+    fly.add_argument(
+        "--jerk", type=positive,
+        help="the reference's horizontal jerk limit, m/s^3: sets MPC_JERK_AUTO first (default: keep)",
+    )
     fly.add_argument("--controller", choices=controller_names(), help="set CTRL_TYPE first (default: keep)")
     fly.add_argument("--out", type=Path, help="output folder (runs/<time>)")
     fly.add_argument("--timeout", type=positive, default=300.0, help="wall-clock limit of the flight, s")
@@ -230,7 +238,7 @@ def _fly_square(args: argparse.Namespace) -> int:
     flight = (args.side, args.alt, args.speed, args.controller)
     opts = SquareOptions(
         args.connect, *flight, args.out, args.timeout, args.seed, start_at_s=args.start_at,
-        plots=not args.no_plots,
+        plots=not args.no_plots, acc_mps2=args.acc, jerk_mps3=args.jerk,
     )
     outcome = asyncio.run(fly_and_log(opts, Progress()))
     if outcome.status != EXIT_OK:

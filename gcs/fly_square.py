@@ -1,10 +1,11 @@
 """``gcs fly-square``: fly the square mission once, log it, and say whether it worked.
 
-Wait for the vehicle and its pre-arm checks, optionally choose the controller (CTRL_TYPE), upload
-takeoff → DO_CHANGE_SPEED → the square's corners (north, then east, back to home) → land, verify by
-download, arm, start, follow the flight live, and succeed only once the mission completed and the
-vehicle landed and disarmed. Logs go to the output folder as they come; summary and plots (unless
-``--no-plots``) at the end.
+Wait for the vehicle and its pre-arm checks, optionally choose the controller (CTRL_TYPE) and the
+reference's horizontal acceleration and jerk limits (MPC_ACC_HOR, MPC_JERK_AUTO: an aggressive square
+flies faster legs only if the reference may also accelerate harder), upload takeoff → DO_CHANGE_SPEED
+→ the square's corners (north, then east, back to home) → land, verify by download, arm, start, follow
+the flight live, and succeed only once the mission completed and the vehicle landed and disarmed. Logs
+go to the output folder as they come; summary and plots (unless ``--no-plots``) at the end.
 """
 
 from __future__ import annotations
@@ -47,6 +48,8 @@ MONITOR_TYPES = ("HEARTBEAT", "MISSION_CURRENT", "MISSION_ITEM_REACHED", "EXTEND
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 DEFAULT_START_AT_S = 20
 """Vehicle time (whole s since its boot, simulated) at which the mission climbs: one seed, one flight."""
+REFERENCE_LIMIT_PARAMS = {"acc_mps2": "MPC_ACC_HOR", "jerk_mps3": "MPC_JERK_AUTO"}
+"""The reference's limits ``--acc`` and ``--jerk`` set (PX4's names), by their summary.json key."""
 CLOCK_TYPES = ("ATTITUDE", "LOCAL_POSITION_NED", "HIL_STATE_QUATERNION")
 """Streams whose stamps give the vehicle's clock (ms since boot, or µs for the relayed truth)."""
 
@@ -66,6 +69,13 @@ class SquareOptions:
     link_timeout_s: float = 5.0
     start_at_s: int = DEFAULT_START_AT_S
     plots: bool = True
+    acc_mps2: float | None = None  # the reference's horizontal acceleration limit; None: the vehicle's
+    jerk_mps3: float | None = None  # the reference's horizontal jerk limit; None: the vehicle's
+
+    def reference_limits(self) -> dict[str, float]:
+        """The limits to set before the flight, by :data:`REFERENCE_LIMIT_PARAMS` key."""
+        given = {"acc_mps2": self.acc_mps2, "jerk_mps3": self.jerk_mps3}
+        return {key: value for key, value in given.items() if value is not None}
 
 
 async def _wait_home(vehicle: Vehicle) -> Home:
@@ -106,6 +116,15 @@ async def _choose_controller(vehicle: Vehicle, controller: str | None) -> str:
         return controller_of_type(param.value).name
     except UnknownControllerError:
         return f"CTRL_TYPE={param.value:g}"
+
+
+async def _set_reference_limits(vehicle: Vehicle, limits: dict[str, float]) -> dict[str, float]:
+    """Set the reference's limits ``limits`` (keys of :data:`REFERENCE_LIMIT_PARAMS`); returns the values
+    the vehicle echoed. A vehicle without the parameter, or refusing the value, fails the flight."""
+    echoed = {}
+    for key, value in limits.items():
+        echoed[key] = (await vehicle.params.set(REFERENCE_LIMIT_PARAMS[key], value)).value
+    return echoed
 
 
 async def _set_launch_grid(vehicle: Vehicle, start_at_s: float, progress: Progress) -> float | None:
@@ -210,6 +229,7 @@ async def fly(
     await _wait_prearm(vehicle)
     monitor.stage = "choosing the controller"
     record["controller"] = await _choose_controller(vehicle, opts.controller)
+    record["reference_limits"] = await _set_reference_limits(vehicle, opts.reference_limits())
     record["launch_grid_s"] = await _set_launch_grid(vehicle, opts.start_at_s, progress)
     monitor.stage = "uploading the mission"
     await vehicle.mission.upload(monitor.items)
@@ -217,9 +237,12 @@ async def fly(
     difference = mission_difference(monitor.items, await vehicle.mission.download())
     if difference is not None:
         raise MissionMismatchError(f"mission verification failed: {difference}")
+    limits = "".join(
+        f", {REFERENCE_LIMIT_PARAMS[key]} {value:g}" for key, value in record["reference_limits"].items()
+    )
     progress.note(
-        f"mission of {len(monitor.items)} items uploaded and verified, controller {record['controller']}, "
-        f"home {home.lat_deg:.6f}, {home.lon_deg:.6f}"
+        f"mission of {len(monitor.items)} items uploaded and verified, controller {record['controller']}"
+        f"{limits}, home {home.lat_deg:.6f}, {home.lon_deg:.6f}"
     )
     await _follow(vehicle, monitor, progress, opts.start_at_s, record)
     progress.note("mission complete: landed and disarmed")
@@ -316,7 +339,10 @@ def write_results(
         "start_at_s": opts.start_at_s,
         "launch_grid_s": record.get("launch_grid_s"),
         "start_acked_vehicle_time_s": record.get("start_acked_vehicle_time_s"),
-        "square": {"side_m": opts.side_m, "alt_m": opts.alt_m, "speed_mps": opts.speed_mps},
+        "square": {
+            "side_m": opts.side_m, "alt_m": opts.alt_m, "speed_mps": opts.speed_mps,
+            **dict.fromkeys(REFERENCE_LIMIT_PARAMS), **record.get("reference_limits", {}),
+        },
         "connect": opts.connect,
         "timeout_s": opts.timeout_s,
         "started_at": started_at,

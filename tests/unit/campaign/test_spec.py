@@ -9,6 +9,7 @@ import pytest
 from campaign.__main__ import main
 from campaign.flights import plan
 from campaign.spec import SpecError, parse_spec
+from flightkit.controllers import controller_names
 
 BASE = """
 name = "t"
@@ -44,6 +45,12 @@ def test_seeds_from_count_and_controller_tables() -> None:
         ("mpc-1x", "mpc", 5, (("LMPC_Q_POS_XY", 40),)), ("mpc-1x", "mpc", 6, (("LMPC_Q_POS_XY", 40),))]
 
 
+def test_all_controllers_are_every_registered_one_in_ctrl_type_order() -> None:
+    flights = flights_of(BASE.replace('["mpc", "pid"]', '"all"'))
+    assert [f.controller for f in flights if f.seed == 0] == list(controller_names())
+    assert all(f.controller_type == f.controller for f in flights)
+
+
 def test_a_drawn_value_is_the_same_for_every_controller_and_again_on_a_rerun() -> None:
     text = BASE + ('[[conditions]]\nname = "random"\nsitl = { mass_scale = { uniform = [0.8, 1.2] }, '
                    'wind = [{ normal = [0, 2], bounds = [-3, 3] }, 0, 0] }\n'
@@ -77,6 +84,8 @@ COND = HEAD + '[[conditions]]\nname = "a"\n'
     [
         (HEAD.replace('"pid"', '"warp"'),
          "controllers[1]: unknown controller 'warp' (known: pid, mpc"),
+        (HEAD.replace('["mpc", "pid"]', '"every"'),
+         "controllers: must be 'all' or a non-empty list of names or tables"),
         (HEAD.replace("[0, 1, 2]", "[0, -1]"), "seeds[1]: -1 is not a whole number >= 0"),
         (HEAD.replace("[0, 1, 2]", "{ from = 0 }"), "seeds.count: None is not a whole number >= 0"),
         (HEAD + 'nmae = "x"\n', "nmae: unknown key (expected one of name, timeout_s, controllers, seeds,"),

@@ -30,9 +30,15 @@ Flown = tuple[Outcome, VehiclePeer, str]
 
 
 def fly(
-    out: Path, controller: str | None = "pid", timeout_s: float = 20.0, start_at_s: int = 20, **peer: Any
+    out: Path,
+    controller: str | None = "pid",
+    timeout_s: float = 20.0,
+    start_at_s: int = 20,
+    limits: dict[str, float] | None = None,
+    **peer: Any,
 ) -> Flown:
-    """Run fly-square against a fresh peer (the GCS connects out to the peer's port)."""
+    """Run fly-square against a fresh peer (the GCS connects out to the peer's port); ``limits``: the
+    options' reference limits (``acc_mps2``, ``jerk_mps3``)."""
 
     async def scenario() -> Flown:
         vehicle = VehiclePeer(LinkAddress("udpin", "127.0.0.1", 0), home=HOME, **peer)
@@ -41,7 +47,7 @@ def fly(
         connect = f"udpout:127.0.0.1:{vehicle.link.local_port}"
         opts = SquareOptions(
             connect, 10.0, 5.0, 2.0, controller, out, timeout_s, seed=7, link_timeout_s=0.5,
-            start_at_s=start_at_s,
+            start_at_s=start_at_s, **(limits or {}),
         )
         shown = io.StringIO()
         try:
@@ -126,3 +132,35 @@ def test_timeout_names_what_was_awaited(tmp_path: Path) -> None:
     )
     outcome, _, _ = fly(tmp_path, timeout_s=2.0)
     assert outcome.message == "timeout: 2 s passed while flying the mission"
+
+
+def test_the_reference_limits_are_set_before_the_upload_and_recorded(tmp_path: Path) -> None:
+    # GIVEN a vehicle with PX4's reference limits, and --acc 6 --jerk 30
+    real = mavlink.MAV_PARAM_TYPE_REAL32
+    params = VehiclePeer(LinkAddress("udpin", "127.0.0.1", 0)).params
+    params["MPC_ACC_HOR"] = PeerParam(2.0, real, 0.5, 8.0)
+    params["MPC_JERK_AUTO"] = PeerParam(4.0, real, 0.5, 80.0)
+    limits = {"acc_mps2": 6.0, "jerk_mps3": 30.0}
+    outcome, peer, shown = fly(tmp_path, timeout_s=2.0, limits=limits, params=params)
+    assert outcome.message == "timeout: 2 s passed while flying the mission"
+    # THEN both are set before the mission goes up, and the summary says what the reference flew with
+    assert (peer.params["MPC_ACC_HOR"].value, peer.params["MPC_JERK_AUTO"].value) == (6.0, 30.0)
+    order = [m.get_type() for m in peer.received if m.get_type() in ("PARAM_SET", "MISSION_COUNT")]
+    assert order.index("MISSION_COUNT") > max(i for i, kind in enumerate(order) if kind == "PARAM_SET")
+    assert "MPC_ACC_HOR 6, MPC_JERK_AUTO 30" in shown
+    square = json.loads((tmp_path / "summary.json").read_text())["square"]
+    assert square == {"side_m": 10.0, "alt_m": 5.0, "speed_mps": 2.0, "acc_mps2": 6.0, "jerk_mps3": 30.0}
+
+
+def test_without_the_options_the_limits_are_left_alone_and_a_vehicle_without_them_fails_clearly(
+    tmp_path: Path,
+) -> None:
+    outcome, peer, _ = fly(tmp_path, timeout_s=2.0)
+    assert all(m.param_id not in ("MPC_ACC_HOR", "MPC_JERK_AUTO") for m in peer.of_type("PARAM_SET"))
+    square = json.loads((tmp_path / "summary.json").read_text())["square"]
+    assert (square["acc_mps2"], square["jerk_mps3"]) == (None, None)
+    # GIVEN a vehicle that has no MPC_ACC_HOR: --acc fails the flight before the upload, naming it
+    outcome, peer, _ = fly(tmp_path, limits={"acc_mps2": 6.0})
+    assert outcome.status == 1
+    assert outcome.message == "parameter MPC_ACC_HOR not found (no answer after 4 tries)"
+    assert peer.of_type("MISSION_COUNT") == []
