@@ -70,7 +70,7 @@ PROFILE_PARTS: list[tuple[str, tuple[str, ...]]] = [
     ("MAVLink codec (pymavlink)", ("pymavlink/",)),
     ("MPC + OSQP", ("control/mpc", "osqp/")),
     ("EKF (+ filterpy)", ("estimation/", "filterpy/")),
-    ("plant physics", ("sitl/dynamics", "sitl/motors", "sitl/mixer", "sitl/ground", "sitl/wind",
+    ("plant physics", ("sitl/dynamics", "sitl/motors", "flightkit/mixer", "sitl/ground", "sitl/wind",
                        "sitl/rotation")),
     ("plant sensors + HIL encode", ("sitl/sensors/", "sitl/hil_messages", "sitl/plant")),
     ("plant lockstep bridge", ("sitl/bridge",)),

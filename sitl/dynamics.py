@@ -7,7 +7,7 @@ Newton-Euler in NED / FRD with the full inertia tensor J:
 - q̇ = ½ q ⊗ (0, ω)
 - ω̇ = J⁻¹ (τ − ω × J ω)
 
-T and τ come from the rotor speeds through eq (10) (:mod:`sitl.mixer`); the rotor speeds follow the
+T and τ come from the rotor speeds through eq (10) (:mod:`flightkit.mixer`); the rotor speeds follow the
 first-order motor lag (:mod:`sitl.motors`) exactly. Drag is linear in the air-relative velocity
 ``v − wind`` expressed in the body: ``F_drag_body = −diag(c_xy, c_xy, c_z) · R(q)ᵀ (v − wind)``.
 Integration is classical RK4 on plain floats (measured faster than small numpy arrays), with the
@@ -22,8 +22,8 @@ import numpy as np
 
 from flightkit.airframe import Airframe
 from flightkit.frames import GRAVITY_MPS2, Quat, Vec3
+from flightkit.mixer import Mixer
 from sitl.ground import GROUND_DOWN_M, level_keeping_yaw, pressed_down
-from sitl.mixer import Mixer
 from sitl.motors import Motors, RotorSpeeds
 from sitl.rotation import ned_to_body
 

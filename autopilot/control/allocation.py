@@ -28,6 +28,7 @@ import numpy as np
 from autopilot.paramspec import param
 from autopilot.topics import TorqueThrustSetpoint
 from flightkit.airframe import Airframe, load_airframe
+from flightkit.mixer import wrench_from_commands as wrench_from_commands  # eq (10) forward, re-exported
 
 
 @dataclass
@@ -120,15 +121,3 @@ class ControlAllocator:
         motor_s = [b + k_yaw * dy for b, dy in zip(base, yv, strict=True)]
         cmds = np.array([min(max(math.sqrt(max(s, 0.0)), c_min), c_max) for s in motor_s])
         return AllocationResult(cmds, tuple(sat_pos), tuple(sat_neg), thrust_changed, nan_input)  # type: ignore[arg-type]
-
-
-def wrench_from_commands(commands: np.ndarray, airframe: Airframe) -> tuple[float, float, float, float]:
-    """Eq (10) forward: thrust (N) and roll, pitch, yaw torques (N m) of rotors at ``c_i · ω_max``."""
-    w2 = (np.asarray(commands, dtype=float) * airframe.rotor_speed_max_radps) ** 2
-    b, l_m, d = airframe.thrust_coeff_n_s2, airframe.arm_length_m, airframe.drag_torque_coeff_nm_s2
-    return (
-        float(b * w2.sum()),
-        float(l_m * b * (w2[3] - w2[1])),
-        float(l_m * b * (w2[0] - w2[2])),
-        float(d * (-w2[0] + w2[1] - w2[2] + w2[3])),
-    )

@@ -9,8 +9,8 @@ import pytest
 
 from flightkit.airframe import Airframe
 from flightkit.frames import GRAVITY_MPS2, euler_from_quat, quat_from_euler, quat_to_rotmat
+from flightkit.mixer import Mixer
 from sitl.dynamics import PlantState, QuadrotorModel
-from sitl.mixer import Mixer
 from tests.unit.sitl.helpers import airborne_at_hover, hover_command, run
 
 

@@ -1,5 +1,8 @@
 """Rotor speeds to body wrench: the paper's eq (10) with the arm length in roll and pitch.
 
+The one definition: the plant's physics (:mod:`sitl.dynamics`) flies it, the autopilot's allocation
+inverts it, and the ground station reads u1..u4 back from the motor commands with it.
+
 "+" frame, body FRD: motor 1 front (+x), 2 right (+y), 3 back (-x), 4 left (-y); motors 1 and 3 turn
 one way, 2 and 4 the other, so their reaction torques ``d·ω²`` act on yaw with opposite signs:
 
@@ -15,6 +18,9 @@ import numpy as np
 
 from flightkit.airframe import Airframe
 
+Wrench = tuple[float, float, float, float]
+"""(thrust N, roll, pitch, yaw torques N m): eq (10)'s u1..u4, body FRD."""
+
 
 class Mixer:
     """Eq (10) for one airframe: squared rotor speeds (rad²/s²) to (thrust N, roll, pitch, yaw N m)."""
@@ -23,10 +29,9 @@ class Mixer:
         self.thrust_coeff_n_s2 = airframe.thrust_coeff_n_s2
         self.arm_thrust_coeff_nm_s2 = airframe.arm_length_m * airframe.thrust_coeff_n_s2
         self.drag_torque_coeff_nm_s2 = airframe.drag_torque_coeff_nm_s2
+        self.rotor_speed_max_radps = airframe.rotor_speed_max_radps
 
-    def wrench(
-        self, w1_sq: float, w2_sq: float, w3_sq: float, w4_sq: float
-    ) -> tuple[float, float, float, float]:
+    def wrench(self, w1_sq: float, w2_sq: float, w3_sq: float, w4_sq: float) -> Wrench:
         """(thrust_n, roll_nm, pitch_nm, yaw_nm) of the four squared rotor speeds."""
         lb = self.arm_thrust_coeff_nm_s2
         d = self.drag_torque_coeff_nm_s2
@@ -49,3 +54,15 @@ class Mixer:
                 [-d, d, -d, d],
             ]
         )
+
+    def wrench_of_commands(self, commands: np.ndarray) -> np.ndarray:
+        """Eq (10) of rotors at ``c_i · ω_max``: normalised motor commands (…, 4), motors 1–4, to
+        (…, 4) thrust (N) and roll, pitch, yaw torques (N m)."""
+        w_sq = (np.asarray(commands, dtype=float) * self.rotor_speed_max_radps) ** 2
+        return w_sq @ self.matrix.T
+
+
+def wrench_from_commands(commands: np.ndarray, airframe: Airframe) -> Wrench:
+    """Eq (10) of the four normalised motor commands ``commands`` on ``airframe`` (one sample)."""
+    thrust_n, roll_nm, pitch_nm, yaw_nm = Mixer(airframe).wrench_of_commands(commands).tolist()
+    return thrust_n, roll_nm, pitch_nm, yaw_nm

@@ -1,12 +1,19 @@
-"""Eq (10) mixing as the project's motor convention states it, arm length included."""
+"""Eq (10) mixing as the project's motor convention states it, arm length included: the one definition
+the plant flies, the allocator inverts and the ground station reads the motors with."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from flightkit.airframe import Airframe
-from sitl.mixer import Mixer
+from flightkit.airframe import Airframe, load_airframe
+from flightkit.mixer import Mixer, wrench_from_commands
+
+
+@pytest.fixture
+def airframe() -> Airframe:
+    """The paper's airframe (Table 2)."""
+    return load_airframe()
 
 
 @pytest.mark.parametrize(
@@ -52,3 +59,13 @@ def test_inverse_mixing_round_trips(airframe: Airframe) -> None:
         # THEN the same wrench comes back, from positive squared speeds
         assert np.all(speeds_sq > 0.0)
         assert np.array(mixer.wrench(*speeds_sq)) == pytest.approx(wrench, rel=1e-12, abs=1e-12)
+
+
+def test_normalised_commands_give_the_wrench_of_their_rotor_speeds(airframe: Airframe) -> None:
+    # GIVEN motor commands c_i (rotor speed c_i · ω_max), one row per sample
+    commands = np.array([[0.70, 0.72, 0.69, 0.71], [0.05, 1.0, 0.05, 1.0]])
+    w_sq = (commands * airframe.rotor_speed_max_radps) ** 2
+    # THEN each row's wrench is eq (10) of those speeds, and one row alone is the same
+    wrench = Mixer(airframe).wrench_of_commands(commands)
+    assert wrench == pytest.approx(np.array([Mixer(airframe).wrench(*w) for w in w_sq]), rel=1e-12)
+    assert wrench_from_commands(commands[0], airframe) == pytest.approx(tuple(wrench[0]), rel=1e-12)
