@@ -9,6 +9,12 @@ SYS_STATUS and BATTERY_STATUS carry the plant's pack (from BATTERY_STATUS on the
 charge state the autopilot's thresholds give it (BAT_LOW_THR ...); without a pack reporting,
 SYS_STATUS says "unknown" (voltage UINT16_MAX, current and remaining -1) and BATTERY_STATUS is not sent.
 
+ACTUATOR_OUTPUT_STATUS carries the four motor commands as they went to the plant (normalised 0…1,
+rotor speed ``c · ω_max``, floats: SERVO_OUTPUT_RAW's whole microseconds are a thousandth of the range),
+and DEBUG_FLOAT_ARRAY ``CTRL_U`` the flying controller's own command u1 (N), u2..u4 (N m) of eq (10),
+what the allocator was given (NaN while no controller flies), at the same instants, so that a ground
+station can set the wrench the motors produce (eq (10) of the commands) beside the one asked for.
+
 NAMED_VALUE_INT carries the solvers' health counters the way PX4 exposes custom debug values:
 ``MPC_FAIL`` (QPs not solved to tolerance) and ``MPC_FALLBK`` (steps a fallback flew instead of the
 solver), both totals over every registered controller since the autopilot started, also across the
@@ -47,6 +53,11 @@ _CELL_FIELDS = 10
 _POSITION_TARGET_MASK = M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 _ATTITUDE_TARGET_MASK = 0  # body rates, thrust and attitude all given
 _PWM_MIN_US, _PWM_MAX_US = 1000, 2000
+_MOTORS = 4
+_ACTUATOR_FIELDS = 32  # ACTUATOR_OUTPUT_STATUS.actuator
+_DEBUG_ARRAY_FIELDS = 58  # DEBUG_FLOAT_ARRAY.data
+CONTROL_WRENCH_ARRAY = ("CTRL_U", 1)
+"""DEBUG_FLOAT_ARRAY name and array_id of the controller's own u1..u4 (data[0..3])."""
 MPC_SOLVE_FAILURES_NAME = "MPC_FAIL"
 MPC_FALLBACKS_NAME = "MPC_FALLBK"
 
@@ -77,6 +88,8 @@ class Telemetry:
             (M.MAVLINK_MSG_ID_ATTITUDE_TARGET, self.attitude_target, 20.0),
             (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, self.position_target_local_ned, 10.0),
             (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, self.servo_output_raw, 10.0),
+            (M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, self.actuator_output_status, 20.0),
+            (M.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, self.debug_float_arrays, 20.0),
             (M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, self.relayed_truth, 25.0),
             (M.MAVLINK_MSG_ID_NAMED_VALUE_INT, self.mpc_counters, 1.0),
         ]
@@ -275,6 +288,24 @@ class Telemetry:
         record = self._record
         pwm = [round(_PWM_MIN_US + c * (_PWM_MAX_US - _PWM_MIN_US)) for c in record.motors]
         return M.MAVLink_servo_output_raw_message(record.estimate.state.time_us, 0, *pwm, 0, 0, 0, 0)
+
+    def actuator_output_status(self) -> M.MAVLink_actuator_output_status_message:
+        """The motor commands c (0…1, rotor speed c · ω_max) of motors 1–4 in ``actuator[0..3]``."""
+        record = self._record
+        values = [float(c) for c in record.motors] + [0.0] * (_ACTUATOR_FIELDS - _MOTORS)
+        return M.MAVLink_actuator_output_status_message(record.time_us, (1 << _MOTORS) - 1, values)
+
+    def debug_float_arrays(self) -> list[M.MAVLink_debug_float_array_message]:
+        """One DEBUG_FLOAT_ARRAY per named array: ``CTRL_U``, the controller's own command u1 (N) and
+        u2..u4 (N m, body FRD) of eq (10) in ``data[0..3]``, NaN while no controller flies."""
+        record = self._record
+        torque = record.torque_sp
+        u = [math.nan] * 4
+        if torque is not None:
+            u = [float(torque.thrust_n), *(float(v) for v in torque.torque_frd_nm[:3])]
+        name, array_id = CONTROL_WRENCH_ARRAY
+        data = u + [0.0] * (_DEBUG_ARRAY_FIELDS - len(u))
+        return [M.MAVLink_debug_float_array_message(record.time_us, name.encode(), array_id, data)]
 
     def relayed_truth(self) -> M.MAVLink_hil_state_quaternion_message | None:
         """The plant's newest ground truth, passed on unchanged (never used by the estimator)."""

@@ -7,7 +7,9 @@ home (HOME_POSITION's x/y/z in the vehicle's local frame; NaN before the first H
 "5 m up" reads the same in all three. ``home_error_*``: HOME_POSITION (its latitude, longitude and
 altitude) minus the true takeoff point, NED; an estimate minus the truth in the vehicle's own frame is
 ``est − truth + home_error``. The
-controller output from ATTITUDE_TARGET, the motors from SERVO_OUTPUT_RAW, armed / mode / mission
+controller output from ATTITUDE_TARGET, the motors from SERVO_OUTPUT_RAW (PWM µs) and
+ACTUATOR_OUTPUT_STATUS (``motor*_cmd``: the commands as the plant got them, 0…1 of the rotor speed),
+the controller's own u1..u4 of eq (10) from DEBUG_FLOAT_ARRAY ``CTRL_U``, armed / mode / mission
 item / landed state / flight phase from HEARTBEAT, MISSION_CURRENT and EXTENDED_SYS_STATE, and the MPC's
 solve failures and fallbacks (totals since the autopilot started) from NAMED_VALUE_INT ``MPC_FAIL`` and
 ``MPC_FALLBK`` (NaN until the first one).
@@ -52,6 +54,12 @@ STATE_COLUMNS = (
 TEXT_COLUMNS = ("landed_state", "mode", "phase")
 HOME_ERROR_COLUMNS = tuple(f"home_error_{a}_m" for a in AXES)
 """HOME_POSITION minus the true takeoff point, NED (m)."""
+MOTOR_COMMAND_COLUMNS = tuple(f"motor{i}_cmd" for i in range(1, 5))
+"""Motor commands 1–4 (0…1, rotor speed c · ω_max), from ACTUATOR_OUTPUT_STATUS."""
+CONTROL_WRENCH_COLUMNS = ("ctrl_u1_n", "ctrl_u2_nm", "ctrl_u3_nm", "ctrl_u4_nm")
+"""The controller's own command: thrust (N), roll, pitch, yaw torques (N m, body FRD), from CTRL_U."""
+CONTROL_WRENCH_ARRAY = "CTRL_U"
+"""The DEBUG_FLOAT_ARRAY name that carries them (data[0..3])."""
 NAMED_COUNTER_COLUMNS = {"MPC_FAIL": "mpc_solve_failures", "MPC_FALLBK": "mpc_fallbacks"}
 """NAMED_VALUE_INT name -> the column holding its latest value."""
 SAMPLE_TIME_COLUMNS = ("truth_time_s", "est_pos_time_s", "est_att_time_s", "ref_time_s")
@@ -71,6 +79,8 @@ COLUMNS = (
     "sp_thrust_norm",
     *HOME_ERROR_COLUMNS,
     *(f"motor{i}_pwm_us" for i in range(1, 5)),
+    *MOTOR_COMMAND_COLUMNS,
+    *CONTROL_WRENCH_COLUMNS,
     "armed",
     "mission_seq",
     *NAMED_COUNTER_COLUMNS.values(),
@@ -114,6 +124,8 @@ class TelemetryCsv:
             "POSITION_TARGET_LOCAL_NED": self._on_reference,
             "ATTITUDE_TARGET": self._on_attitude_target,
             "SERVO_OUTPUT_RAW": self._on_servo,
+            "ACTUATOR_OUTPUT_STATUS": self._on_actuator_output,
+            "DEBUG_FLOAT_ARRAY": self._on_debug_float_array,
             "HEARTBEAT": self._on_heartbeat,
             "MISSION_CURRENT": self._on_mission_current,
             "EXTENDED_SYS_STATE": self._on_extended_sys_state,
@@ -208,6 +220,15 @@ class TelemetryCsv:
         for i in range(1, 5):
             self._values[f"motor{i}_pwm_us"] = getattr(msg, f"servo{i}_raw")
 
+    def _on_actuator_output(self, msg: mavlink.MAVLink_message) -> None:
+        for name, value in zip(MOTOR_COMMAND_COLUMNS, msg.actuator, strict=False):
+            self._values[name] = value
+
+    def _on_debug_float_array(self, msg: mavlink.MAVLink_message) -> None:
+        if msg.name == CONTROL_WRENCH_ARRAY:
+            for name, value in zip(CONTROL_WRENCH_COLUMNS, msg.data, strict=False):
+                self._values[name] = value
+
     def _on_heartbeat(self, msg: mavlink.MAVLink_message) -> None:
         if msg.type == mavlink.MAV_TYPE_GCS:
             return
@@ -296,6 +317,14 @@ class FlightLog:
     def est_pos(self) -> np.ndarray:
         """Estimated position, (n, 3) NED (m)."""
         return np.column_stack([self[f"est_{a}_m"] for a in AXES])
+
+    def motor_commands(self) -> np.ndarray:
+        """Motor commands 1–4, (n, 4), 0…1 of the rotor speed."""
+        return np.column_stack([self[c] for c in MOTOR_COMMAND_COLUMNS])
+
+    def control_wrench(self) -> np.ndarray:
+        """The controller's own u1 (N), u2..u4 (N m), (n, 4); NaN while no controller flies."""
+        return np.column_stack([self[c] for c in CONTROL_WRENCH_COLUMNS])
 
     def ref_pos(self) -> np.ndarray:
         """Reference position, (n, 3) NED (m)."""

@@ -1,5 +1,10 @@
 """The paper's Figures 2–7 from flight logs, one PNG each; several runs (MPC, PID, ...) are overlaid.
 
+Figure 2 is drawn as the paper draws it: the control inputs u1 (N) and u2..u4 (N m) of eq (10),
+computed from the motor commands with :class:`flightkit.mixer.Mixer` (the airframe file's b, l, d),
+beside each controller's own command; ``rate_setpoints.png`` shows what the position and attitude
+loops asked of the rate loop (ATTITUDE_TARGET).
+
 Figures are drawn on :class:`matplotlib.figure.Figure` with the Agg canvas: no display, no pyplot
 state. Time is seconds of simulated time since arming, angles and rates in degrees. matplotlib is
 imported when the first figure is drawn, not with this module: ``gcs fly-square`` imports it at start,
@@ -15,7 +20,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from flightkit.airframe import load_airframe
 from flightkit.controllers import CONTROLLERS
+from flightkit.mixer import Mixer
 from gcs.csvlog import FlightLog
 from gcs.metrics import square_corners_ne
 
@@ -109,15 +116,46 @@ def _stacked(
 DEG = float(np.degrees(1.0))
 
 
-def controller_inputs(runs: Sequence[Run]) -> Figure:
-    """Figure 2: the controller's output to the inner loop, collective thrust and body-rate setpoints."""
+CONTROL_INPUTS = ("u1 thrust (N)", "u2 roll (N m)", "u3 pitch (N m)", "u4 yaw (N m)")
+COMMAND_STYLE = {"linestyle": "--", "linewidth": 1.0}
+
+
+def motor_wrench(log: FlightLog) -> np.ndarray:
+    """u1 (N), u2..u4 (N m) of eq (10) from the logged motor commands, (n, 4) (NaN where not logged)."""
+    return Mixer(load_airframe()).wrench_of_commands(log.motor_commands())
+
+
+def control_inputs(runs: Sequence[Run]) -> Figure:
+    """Figure 2: control inputs u1..u4 of eq (10) from the motors, beside each controller's command."""
+    fig = new_figure(figsize=(9, 2.1 * len(CONTROL_INPUTS) + 0.8))
+    axes = fig.subplots(len(CONTROL_INPUTS), 1, sharex=True, squeeze=False)[:, 0]
+    for k, run in enumerate(runs):
+        mask, t = flight_window(run.log)
+        from_motors, command = motor_wrench(run.log)[mask], run.log.control_wrench()[mask]
+        color = color_of(k, run)
+        for i, ax in enumerate(axes):
+            ax.plot(t[mask], from_motors[:, i], color=color, label=f"{run.label}: motors, eq (10)")
+            if np.isfinite(command[:, i]).any():
+                ax.plot(t[mask], command[:, i], color="black" if len(runs) == 1 else color,
+                        label=f"{run.label}: controller's command", **COMMAND_STYLE)
+    for ax, ylabel in zip(axes, CONTROL_INPUTS, strict=True):
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="upper right", ncols=2, fontsize="small")
+    axes[-1].set_xlabel("time since arming (s)")
+    fig.suptitle("Control inputs: eq (10) of the motor commands, and the controller's command")
+    return fig
+
+
+def rate_setpoints(runs: Sequence[Run]) -> Figure:
+    """ATTITUDE_TARGET: collective thrust and the body-rate setpoints (mpc-att: the rates it plans)."""
     rows = [
         ("sp_thrust_norm", "thrust (0–1)", 1.0),
         ("sp_p_radps", "roll rate sp (°/s)", DEG),
         ("sp_q_radps", "pitch rate sp (°/s)", DEG),
         ("sp_r_radps", "yaw rate sp (°/s)", DEG),
     ]
-    return _stacked(runs, "Controller inputs: thrust and body-rate setpoints", rows)
+    return _stacked(runs, "Thrust and body-rate setpoints", rows)
 
 
 def body_rates(runs: Sequence[Run]) -> Figure:
@@ -192,7 +230,8 @@ def path(runs: Sequence[Run]) -> Figure:
 
 
 FIGURES: dict[str, Callable[[Sequence[Run]], Figure]] = {
-    "fig2_controller_inputs.png": controller_inputs,
+    "fig2_control_inputs.png": control_inputs,
+    "rate_setpoints.png": rate_setpoints,
     "fig3_body_rates.png": body_rates,
     "fig4_velocities.png": velocities,
     "fig5_euler_angles.png": euler_angles,

@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from flightkit.airframe import load_airframe
 from flightkit.frames import GRAVITY_MPS2, ned_to_geodetic, quat_from_euler
+from flightkit.mixer import Mixer
 from flightkit.transport import mavlink
 from gcs.csvlog import TelemetryCsv
 from gcs.fly_square import EXIT_OK, Outcome, SquareOptions, write_results
@@ -86,6 +88,11 @@ def flight_messages(
     seq = np.select([t < t_legs, leg < 4, t <= t_square_end], [0, leg + 2, 5], 6)
     est_bias = np.array([0.05, -0.04, 0.08])
 
+    # motor commands around hover (0.7) with the roll/pitch the attitude needs; the controller asked for
+    # 2 % more than eq (10) of them gives (its command and the motors differ, as at a saturation)
+    tilt = np.column_stack([pitch, -roll, -pitch, roll])
+    motor_cmd = np.clip(0.7 + 0.5 * (thrust[:, None] - 0.5) + 0.05 * tilt, 0.0, 1.0)
+    commanded = 1.02 * Mixer(load_airframe()).wrench_of_commands(motor_cmd)
     sender = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     decoder = mavlink.MAVLink(None)
     out: list[mavlink.MAVLink_message] = []
@@ -133,6 +140,10 @@ def flight_messages(
             emit(mavlink.MAVLink_attitude_message(ms, *att, *rates[i]))
             rates_sp = rates[i] * 1.2
             emit(mavlink.MAVLink_attitude_target_message(ms, 0b1000_0000, [1, 0, 0, 0], *rates_sp, thrust[i]))
+            cmds = [*motor_cmd[i], *[0.0] * 28]
+            emit(mavlink.MAVLink_actuator_output_status_message(round(ti * 1e6), 0b1111, cmds))
+            u = [*commanded[i], *[0.0] * 54] if armed[i] else [np.nan] * 4 + [0.0] * 54
+            emit(mavlink.MAVLink_debug_float_array_message(round(ti * 1e6), b"CTRL_U", 1, u))
     return out
 
 

@@ -123,6 +123,31 @@ def test_mpc_counters_hold_their_latest_value_and_other_named_values_are_ignored
     assert (log["mpc_solve_failures"][at[2.95]], log["mpc_fallbacks"][at[2.95]]) == (1, 5)
 
 
+def test_motor_commands_and_the_controllers_command_are_logged_without_moving_the_clock(
+    tmp_path: Path,
+) -> None:
+    # GIVEN estimates at 0 and 300 ms, and between them the motors and the controller's u1..u4 (stamped
+    # later than the next estimate), another DEBUG_FLOAT_ARRAY, and a CTRL_U of NaN (nothing flies)
+    def estimate(ms: int) -> mavlink.MAVLink_message:
+        return received(mavlink.MAVLink_local_position_ned_message(ms, 0, 0, 0, 0, 0, 0))
+
+    def array(name: bytes, values: list[float]) -> mavlink.MAVLink_message:
+        return received(mavlink.MAVLink_debug_float_array_message(900_000, name, 1, [*values, *[0] * 54]))
+
+    commands = [0.7, 0.71, 0.69, 0.72]
+    motors = received(mavlink.MAVLink_actuator_output_status_message(900_000, 15, commands + [0] * 28))
+    u, other = array(b"CTRL_U", [7.8, 0.01, -0.02, 0.003]), array(b"OTHER", [5.0] * 4)
+    off = array(b"CTRL_U", [np.nan] * 4)
+    msgs = [received(heartbeat(False)), estimate(0), motors, u, other, estimate(300), off, estimate(400)]
+    write(tmp_path / "t.csv", msgs)
+    log = read_flight_csv(tmp_path / "t.csv")
+    # THEN the rows are the ticks the estimates make, the motors and u held from when they came
+    assert log.time_s == pytest.approx([0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35])
+    assert log.motor_commands()[0] == pytest.approx(commands)
+    assert log.control_wrench()[0] == pytest.approx([7.8, 0.01, -0.02, 0.003])
+    assert np.isnan(log.control_wrench()[-1]).all()  # the controller stopped flying
+
+
 def truth_at(time_us: int, point: GeodeticPoint) -> mavlink.MAVLink_message:
     lat, lon, alt = round(point.lat_deg * 1e7), round(point.lon_deg * 1e7), round(point.alt_m * 1000)
     return received(

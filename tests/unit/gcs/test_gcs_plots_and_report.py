@@ -12,7 +12,7 @@ from flightkit.controllers import controller_info
 from gcs.cli import main
 from gcs.csvlog import COLUMNS, TEXT_COLUMNS, FlightLog, read_flight_csv
 from gcs.metrics import METRICS, flight_metrics
-from gcs.plots import FIGURES, OTHER_COLORS, Run, color_of, write_figures
+from gcs.plots import FIGURES, OTHER_COLORS, Run, color_of, motor_wrench, write_figures
 from gcs.report import load_runs, markdown
 from gcs.summary import read_summary, write_summary
 from tests.unit.gcs.gcs_synthetic import write_run
@@ -34,6 +34,16 @@ def test_a_run_folder_has_summary_and_every_figure(runs: tuple[Path, Path]) -> N
     assert summary["sim_duration_s"] > 30 and set(summary["versions"]) >= {"project", "pymavlink"}
     for name in FIGURES:
         assert (mpc / name).read_bytes().startswith(PNG_SIGNATURE)
+
+
+def test_fig2_reads_u1_to_u4_from_the_motors_through_eq_10(runs: tuple[Path, Path]) -> None:
+    # GIVEN the synthetic flight, whose controller asked for 2 % more than eq (10) of its motors gives
+    log = read_flight_csv(runs[0] / "telemetry.csv")
+    flying = np.isfinite(log.control_wrench()).all(axis=1)
+    # THEN the figure's u from the motors is eq (10) of the logged commands, 2 % below the command
+    from_motors = motor_wrench(log)[flying]
+    assert flying.sum() > 500 and 6.0 < np.median(from_motors[:, 0]) < 10.0  # near hover: m g = 7.85 N
+    assert 1.02 * from_motors == pytest.approx(log.control_wrench()[flying], rel=1e-5, abs=1e-5)  # %.6g
 
 
 def test_figures_render_for_an_empty_log_too(tmp_path: Path, runs: tuple[Path, Path]) -> None:
