@@ -24,6 +24,7 @@ from pymavlink import mavutil
 from autopilot.control.registry import CONTROL_CONFIGS, build_controllers, build_inner_loop
 from autopilot.paramspec import specs_of
 from autopilot.services.mission_items import MissionType
+from campaign.spec import load_spec
 from flightkit.addresses import parse_link
 from flightkit.airframe import load_airframe
 from flightkit.controllers import CONTROLLERS, controller_names, label_of
@@ -31,7 +32,7 @@ from flightkit.frames import ned_to_geodetic
 from flightkit.transport import mavlink
 from gcs.client import MissionItem, MissionRefusedError, ParamError, connect
 from gcs.csvlog import read_flight_csv
-from gcs.plots import FIGURES
+from gcs.plots import FIGURES, motor_wrench
 from gcs.wpl import read_wpl, write_wpl
 from launcher.ports import free_udp_ports
 from launcher.stack import Stack
@@ -179,6 +180,56 @@ def test_report_compares_every_flight(flights: dict[str, tuple[int, Path]], tmp_
     assert f"| metric | {' | '.join(label_of(c) for c in names)} |" in text
     cross_track = next(line for line in text.splitlines() if "lower steady-state cross-track" in line)
     assert "of PID)" in cross_track and "no data" not in cross_track
+
+
+@pytest.mark.parametrize("controller", controller_names())
+def test_fig2_sets_eq_10_of_the_motors_beside_the_controllers_own_command(
+    flights: dict[str, tuple[int, Path]], controller: str
+) -> None:
+    # GIVEN the logged motor commands and the controller's own u1..u4 (CTRL_U) while it flew
+    log = read_flight_csv(flights[controller][1] / "telemetry.csv")
+    command = log.control_wrench()
+    flying = np.isfinite(command).all(axis=1)
+    cmds = log.motor_commands()[flying]
+    within = ((cmds > 0.05 + 1e-4) & (cmds < 1.0 - 1e-4)).all(axis=1)  # no motor at MOT_CMD_MIN / MAX
+    # THEN eq (10) of the motors is the command wherever the allocator had no motor at a limit: most
+    # of the flight (the takeoff and the touchdown put motors at idle)
+    assert flying.sum() > 400 and within.mean() > 0.9
+    from_motors = motor_wrench(log)[flying]
+    assert from_motors[within] == pytest.approx(command[flying][within], rel=1e-5, abs=1e-5)  # %.6g
+
+
+AGGRESSIVE_SPEC = ROOT / "bench" / "campaigns" / "aggressive.toml"
+
+
+@pytest.mark.timeout(FLIGHT_TIMEOUT_S + 60)
+def test_the_aggressive_square_flies_at_its_speed_and_the_tilt_limit_and_lands(tmp_path: Path) -> None:
+    # GIVEN the aggressive square's flags (bench/campaigns/aggressive.toml: a 30 m side at 8 m/s, the
+    # reference allowed 6 m/s² and 30 m/s³) WHEN the MPC flies it
+    flags = [f"--{name.replace('_', '-')}={value}" for name, value in load_spec(AGGRESSIVE_SPEC).mission
+             if not isinstance(value, bool)]
+    out = tmp_path / "aggressive"
+    args = ["fly-square", *flags, "--no-plots", "--controller", "mpc", "--seed", "0", "--out", str(out)]
+
+    async def fly() -> int:
+        async with Stack(tmp_path / "stack", controller="mpc", seed=0) as stack:
+            return await stack.run_gcs([*args, "--timeout", str(FLIGHT_TIMEOUT_S)])
+
+    status = asyncio.run(fly())
+    summary = json.loads((out / "summary.json").read_text())
+    # THEN it completes and lands, the reference ran at 8 m/s and accelerated at 6 m/s² (2 by default)
+    assert status == 0, summary["message"]
+    assert (summary["square"]["acc_mps2"], summary["square"]["jerk_mps3"]) == (6.0, 30.0)
+    log = read_flight_csv(out / "telemetry.csv")
+    rows, t_s = log.sample_rows("ref_time_s")
+    ref_v = np.column_stack([log["ref_vn_mps"][rows], log["ref_ve_mps"][rows]])
+    assert np.nanmax(np.hypot(*ref_v.T)) == pytest.approx(8.0, abs=0.05)
+    ref_acc = np.hypot(*(np.diff(ref_v, axis=0) / np.diff(t_s)[:, None]).T)
+    assert 5.5 < np.nanmax(ref_acc) <= 6.05
+    # AND the vehicle leant into it up to the tilt limit MPC_TILTMAX_AIR (35°), not beyond
+    tilt_deg = np.degrees(np.maximum(np.abs(log["truth_roll_rad"]), np.abs(log["truth_pitch_rad"])))
+    assert 33.0 < np.nanmax(tilt_deg) < 36.0
+    assert np.nanmax(np.hypot(log["truth_vn_mps"], log["truth_ve_mps"])) > 7.5
 
 
 def test_client_library_against_the_autopilot(tmp_path: Path) -> None:

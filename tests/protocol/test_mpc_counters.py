@@ -6,55 +6,18 @@ the totals the flight core's record holds.
 
 from __future__ import annotations
 
-import argparse
 import asyncio
-from collections.abc import AsyncIterator
-from contextlib import asynccontextmanager
 
 import numpy as np
 
-from autopilot.app import Autopilot
 from autopilot.control.registry import FlightController
-from autopilot.services.links import LinkSet
-from autopilot.topics import EstimatedState, ImuSample, ReferenceHorizon
-from flightkit.addresses import LinkAddress
-from flightkit.frames import GRAVITY_MPS2
+from autopilot.topics import EstimatedState, ReferenceHorizon
 from flightkit.transport import mavlink
+from tests.protocol.linked_autopilot import FRAME_US, Frames, linked_autopilot
 from tests.protocol.services.harness import GroundStation, run
 
-FRAME_US = 4000  # the 250 Hz IMU frame
 NAMED_VALUE_INT = mavlink.MAVLINK_MSG_ID_NAMED_VALUE_INT
 HOVER_NED_M = np.array([0.0, 0.0, -5.0])
-
-
-@asynccontextmanager
-async def linked_autopilot() -> AsyncIterator[tuple[Autopilot, GroundStation]]:
-    """The autopilot (MPC flying) with one link to a ground station."""
-    gcs = await GroundStation.open()
-    links = await LinkSet.open([LinkAddress("udpout", "127.0.0.1", gcs.port)])
-    try:
-        yield Autopilot(argparse.Namespace(state_dir=None, controller="mpc"), links), gcs
-    finally:
-        links.close()
-        gcs.close()
-
-
-class Frames:
-    """Feeds the autopilot IMU frames of a vehicle at rest, each followed by the frame's telemetry."""
-
-    def __init__(self, app: Autopilot) -> None:
-        self.app = app
-        self.time_us = 0
-
-    async def run(self, duration_s: float) -> None:
-        """``duration_s`` of simulated time, then a moment for the datagrams to arrive."""
-        end_us = self.time_us + round(duration_s * 1e6)
-        while self.time_us < end_us:
-            self.time_us += FRAME_US
-            imu = ImuSample(self.time_us, np.array([0.0, 0.0, -GRAVITY_MPS2]), np.zeros(3))
-            self.app.on_imu_frame(imu, None, None)
-            self.app.on_frame_answered(self.time_us)
-        await asyncio.sleep(0.1)
 
 
 def _counters(gcs: GroundStation, since: int) -> list[tuple[str, int, int]]:
