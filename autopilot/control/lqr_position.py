@@ -1,7 +1,7 @@
 """LQR position controller: the MPC's problem without its bounds, solved in closed form, then clipped.
 
 It solves :class:`autopilot.control.mpc_problem.TrackingProblem`, the position MPC's own problem (the
-same Δu-augmented model, tracking cost, Riccati terminal weight, horizon and preview of the
+same Δu-form model, tracking cost, Riccati terminal weight, horizon and preview of the
 reference), with the inequality rows removed: an equality-constrained QP
 ``min ½ xᵀ P x + qᵀ x s.t. A_eq x = b``, whose optimum is linear in the step's vectors::
 

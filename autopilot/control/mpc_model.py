@@ -8,9 +8,11 @@ Per axis (NED, m, m/s, m/s²)::
 
 discretised exactly (zero-order hold on u and d) at the MPC step. ``c``, the estimate's drift (its
 position moving faster than its velocity explains, see :class:`DisturbanceObserver`), adds ``c · dt``
-to the position each step; the controller adds that term. The augmented, Δu form of the paper's
-eq (14–15) adds the previous input to the state, ``z = [p, v, a, u_prev]``, with the increment ``Δu``
-as decision variable: ``z⁺ = A z + B Δu + E d``. ``terminal_weight`` solves the discrete Riccati
+to the position each step; the controller adds that term. The model is in Δu form: the previous input
+is in the state, ``z = [p, v, a, u_prev]``, and the increment ``Δu`` is the decision variable,
+``z⁺ = A z + B Δu + E d``. It is not the paper's augmented model of eq (14–15): offset-free tracking
+comes from the disturbance estimate ``d`` (:class:`DisturbanceObserver`), not from the augmentation,
+which only lets the cost and the body-rate bound act on Δu. ``terminal_weight`` solves the discrete Riccati
 equation of that system for the stage weights, giving an infinite-horizon terminal cost.
 """
 

@@ -1,10 +1,11 @@
 """Linear MPC position controller on OSQP (the paper's eq 14–15).
 
 Each 50 Hz step solves :class:`autopilot.control.mpc_problem.TrackingProblem` (the three NED axes in
-one sparse QP: the augmented, Δu-form model with the inner-loop lag, the tracking cost with its
-Riccati terminal weight, and the bounds: thrust and tilt on u_k, the body-rate bound on Δu_k). States
-and inputs are all decision variables (sparse form), the matrices are set up once, and each step only
-the vectors change (initial state, disturbance, reference), warm-started from the last solution.
+one sparse QP: the Δu-form model, previous input in the state, with the inner-loop lag, the tracking
+cost with its Riccati terminal weight, and the bounds: thrust and tilt on u_k, the body-rate bound on
+Δu_k). States and inputs are all decision variables (sparse form), the matrices are set up once, and
+each step only the vectors change (initial state, disturbance, reference), warm-started from the last
+solution.
 Around the solve it is a :class:`autopilot.control.mpc_problem.PreviewController` (observers,
 reference, thrust vector), as the LQR is: the two differ only in how the problem is solved.
 
