@@ -16,7 +16,9 @@ was sampled (the CSV's ``*_time_s`` columns), however many rows held it:
   over the leg phases only (takeoff and landing left out); ``straight`` leaves out samples within
   1.5 m of a corner, ``full`` keeps them. ``est_ref_lateral_*``: the estimate's distance from the
   reference at the same time, across the leg (the controller's own tracking error, without the
-  reference's own distance from the path);
+  reference's own distance from the path); ``est_ref_along_*`` the same along the leg, over the whole
+  legs, corners included (a lag behind, or a lead on, the reference: where a leg speeds up and slows
+  down at the vehicle's limits, planning for them shows here);
 - altitude RMSE over the legs against the takeoff altitude (truth and estimate);
 - control activity: RMS of the true roll and pitch rate on the straight legs (flying straight at
   constant speed needs none: this is how much the vehicle is jostled to hold the line);
@@ -82,6 +84,8 @@ METRICS: tuple[Metric, ...] = (
     Metric("est_cross_track_straight_max_m", "cross-track max, straight legs, on the estimate (m)"),
     Metric("est_ref_lateral_straight_rmse_m", "estimate − reference across the leg, RMSE, straight legs (m)"),
     Metric("est_ref_lateral_straight_max_m", "estimate − reference across the leg, max, straight legs (m)"),
+    Metric("est_ref_along_legs_rmse_m", "estimate − reference along the leg, RMSE, legs (m)"),
+    Metric("est_ref_along_legs_max_m", "estimate − reference along the leg, max, legs (m)"),
     Metric("est_alt_legs_rmse_m", "altitude RMSE on the legs, on the estimate (m)"),
     Metric("est_takeoff_rise_time_s", "takeoff rise time to 95 %, on the estimate (s)"),
     Metric("est_takeoff_overshoot_pct", "takeoff overshoot, on the estimate (%)"),
@@ -261,18 +265,21 @@ def angle_between_rad(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
     return 2.0 * np.arccos(np.minimum(1.0, dot))
 
 
-def _lateral_error_m(log: FlightLog, est: Samples, corners: np.ndarray) -> np.ndarray:
-    """Across-the-leg part of estimate minus reference (m), at each estimate sample (NaN off the legs)."""
+def _leg_errors_m(log: FlightLog, est: Samples, corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(across, along) the leg: the parts of estimate minus reference (m, both absolute), at each
+    estimate sample (NaN off the legs)."""
     ref = _position_samples(log, "ref", "ref_time_s")
     ref_at = interpolate_at(est.time_s, ref.time_s, ref.values[:, :2])
-    out = np.full(len(est.time_s), np.nan)
+    across_m, along_m = np.full(len(est.time_s), np.nan), np.full(len(est.time_s), np.nan)
     phase = log["phase"][est.rows]
     for k, name in enumerate(LEG_PHASES):
         along = corners[k + 1] - corners[k]
-        normal = np.array([-along[1], along[0]]) / max(float(np.linalg.norm(along)), 1e-12)
+        length = max(float(np.linalg.norm(along)), 1e-12)
+        normal = np.array([-along[1], along[0]]) / length
         sel = phase == name
-        out[sel] = np.abs((est.values[sel, :2] - ref_at[sel]) @ normal)
-    return out
+        across_m[sel] = np.abs((est.values[sel, :2] - ref_at[sel]) @ normal)
+        along_m[sel] = np.abs((est.values[sel, :2] - ref_at[sel]) @ (along / length))
+    return across_m, along_m
 
 
 def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, float | None]:
@@ -300,7 +307,8 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
     tilt_rate = np.linalg.norm(rates[truth_straight], axis=1)
     est_xte, est_straight = cross_track(est)
     on_legs_est = legs[est.rows]
-    lateral = _lateral_error_m(log, est, corners)[on_legs_est][est_straight]
+    across, along = _leg_errors_m(log, est, corners)
+    lateral = across[on_legs_est][est_straight]
 
     armed_est = armed[est.rows]
     # in the vehicle's frame: est − truth + (home − takeoff); a log without the home error counts it 0
@@ -333,6 +341,8 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
         "est_cross_track_straight_max_m": peak(est_xte[est_straight]),
         "est_ref_lateral_straight_rmse_m": rms(lateral),
         "est_ref_lateral_straight_max_m": peak(lateral),
+        "est_ref_along_legs_rmse_m": rms(along[on_legs_est]),
+        "est_ref_along_legs_max_m": peak(along[on_legs_est]),
         "est_alt_legs_rmse_m": rms(-est.values[on_legs_est, 2] - alt_m),
         "est_takeoff_rise_time_s": est_step.rise_time_s,
         "est_takeoff_overshoot_pct": est_step.overshoot_pct,

@@ -219,6 +219,21 @@ def test_tracking_error_against_the_reference_leaves_out_the_references_own_offs
     assert m["est_ref_lateral_straight_max_m"] == pytest.approx(0.02, abs=1e-9)
 
 
+def test_the_lag_behind_the_reference_along_the_leg_is_measured_on_the_whole_leg() -> None:
+    # GIVEN an estimate 0.3 m behind the reference along leg 1 (north), all the way to the corner
+    n = 200
+    north = np.linspace(0.0, SIDE_M, n)
+    base = {"time_s": np.arange(n) * 0.05, "armed": 1.0, "phase": "leg1"}
+    ref = {"ref_n_m": north, "ref_e_m": 0.0, "ref_d_m": -ALT_M}
+    est = {"est_n_m": north - 0.3, "est_e_m": 0.0, "est_d_m": -ALT_M}
+    # WHEN the metrics are computed
+    m = flight_metrics(flight_log(n, **base, **ref, **est), SIDE_M, ALT_M)
+    # THEN along the leg it is 0.3 m behind, across it on the reference
+    assert m["est_ref_along_legs_rmse_m"] == pytest.approx(0.3, abs=1e-9)
+    assert m["est_ref_along_legs_max_m"] == pytest.approx(0.3, abs=1e-9)
+    assert m["est_ref_lateral_straight_rmse_m"] == pytest.approx(0.0, abs=1e-9)
+
+
 def test_takeoff_and_altitude_are_also_measured_on_the_estimate() -> None:
     # GIVEN a truth that climbs in 3 s and holds 5 m while the estimate climbs in 2 s and reads 0.1 m low
     t = np.arange(0.0, 20.0, 0.05)
