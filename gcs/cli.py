@@ -145,6 +145,14 @@ def build_parser() -> OneLineArgumentParser:
     fly.add_argument("--side", type=positive, default=10.0, help="side of the square, m (10)")
     fly.add_argument("--alt", type=positive, default=5.0, help="altitude above home, m (5)")
     fly.add_argument("--speed", type=positive, default=2.0, help="ground speed on the legs, m/s (2)")
+    fly.add_argument(
+        "--acc", type=positive,
+        help="the reference's horizontal acceleration limit, m/s^2: sets MPC_ACC_HOR first (default: keep)",
+    )
+    fly.add_argument(
+        "--jerk", type=positive,
+        help="the reference's horizontal jerk limit, m/s^3: sets MPC_JERK_AUTO first (default: keep)",
+    )
     _flight_options(fly)
 
     step = command(
@@ -278,7 +286,8 @@ def _fly(args: argparse.Namespace) -> int:
         "start_at_s": args.start_at, "plots": not args.no_plots,
     }
     if args.command == "fly-square":
-        square = SquareOptions(args.connect, args.side, args.alt, args.speed, **common)
+        square = SquareOptions(args.connect, args.side, args.alt, args.speed, **common,
+                               acc_mps2=args.acc, jerk_mps3=args.jerk)
         outcome = runtime.run(fly_square(square, Progress()))
     else:
         step = StepOptions(args.connect, args.axis, args.size, args.alt, args.hover, args.hold, **common)

@@ -8,7 +8,7 @@ Newton-Euler in NED / FRD with the full inertia tensor J:
 - ω̇ = J⁻¹ (τ − ω × J ω)
 
 The state is that of the centre of gravity, the origin of the body frame. T and τ (about the CoG)
-come from the rotor speeds through eq (10) (:mod:`sitl.mixer`); the rotor speeds follow the
+come from the rotor speeds through eq (10) (:mod:`flightkit.mixer`); the rotor speeds follow the
 first-order motor lag (:mod:`sitl.motors`) exactly. Drag is linear in the air-relative velocity
 ``v − wind`` expressed in the body: ``F_drag_body = −diag(c_xy, c_xy, c_z) · R(q)ᵀ (v − wind)``.
 Integration is classical RK4 on plain floats, compiled with numba (``cache=True``: compiled once per
@@ -26,8 +26,8 @@ from numba import njit
 
 from flightkit.airframe import Airframe
 from flightkit.frames import GRAVITY_MPS2, Quat, Vec3
+from flightkit.mixer import Mixer, wrench
 from sitl.ground import GROUND_DOWN_M, level_keeping_yaw, pressed_down
-from sitl.mixer import Mixer, wrench
 from sitl.motors import Motors, RotorSpeeds, commanded_speed, speeds_after
 from sitl.rotation import ned_to_body
 
@@ -53,7 +53,7 @@ class PlantState:
 class QuadrotorModel:
     """The physics of one airframe. ``inertia_kgm2`` (3×3, body FRD) overrides the airframe's
     diagonal tensor, e.g. to test a full one; ``cg_offset_frd_m`` puts the centre of gravity off the
-    rotors' geometric centre (body FRD, m; :mod:`sitl.mixer`)."""
+    rotors' geometric centre (body FRD, m; :mod:`flightkit.mixer`)."""
 
     def __init__(
         self, airframe: Airframe, inertia_kgm2: np.ndarray | None = None, cg_offset_frd_m: Vec3 = ZERO3
