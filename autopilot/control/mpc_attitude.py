@@ -1,0 +1,611 @@
+"""Attitude + vertical MPC on OSQP (the paper's eq 13 / Fig 1): attitude/thrust setpoint → u1..u4.
+
+Replaces the attitude P + rate PID: each call (250 Hz, the IMU frame) solves one sparse QP over the
+horizon of :mod:`autopilot.control.mpc_attitude_model` (12 states: z, w, φ, θ, ψ, p, q, r and the four
+lagged wrench components; inputs u1..u4 of eq 10) and returns the first input as a
+:class:`TorqueThrustSetpoint`, for the allocator (the inverse of eq 10) to turn into motor commands::
+
+    min  Σ_{k=1}^{N−1} x_kᵀ Q x_k + x_Nᵀ P_N x_N + Σ_{k=0}^{N−1} u_kᵀ R u_k + w_soft ‖s‖²
+    s.t. x_0 = x̂,  x_{k+1} = A x_k + B u_k                        (deviations from the trim)
+         |p_k|, |q_k|, |r_k| ≤ MC_*RATE_MAX + s_rate                k = 1..N    "rate"
+         |φ_k|, |θ_k| ≤ MPC_TILTMAX_AIR + 1° + s_tilt               k = 1..N    "tilt"
+         MOT_CMD_MIN² ≤ ω_i²/ω_max² ≤ MOT_CMD_MAX², motors 1..4     k = 0..N−1  "motor"
+         MPC_THR_MIN ≤ T / T_max ≤ MPC_THR_MAX                      k = 0..N−1  "thrust"
+
+Q and R are diagonal weights per second (times the prediction step); P_N is the discrete Riccati
+solution, the infinite-horizon terminal cost. The QP's inputs are the four motor shares ω_i²/ω_max²
+(eq 10 maps them linearly to u1..u4), so the motor limits are plain bounds on the variables; every
+variable is scaled to O(1). Rate and tilt bounds are soft, one slack per axis with a quadratic
+penalty 100 times the largest stage weight, so the QP stays feasible when the vehicle is already
+beyond a bound (a disturbance, a take-over); motors and thrust are hard. A planned rate beyond its
+bound therefore means the bound could not be met.
+
+**Trim and references.** The model runs in deviation from the trim: the setpoint's collective thrust,
+and the torque ``ω × Jω`` at the measured rates (the gyroscopic term, as the rate PID adds it). The
+attitude reference is the rotation from the estimate to the setpoint, ``q̂⁻¹ ⊗ q_sp`` as a rotation
+vector in body FRD (the short way round, so yaw wraps by itself), held over the horizon. The tilt
+rows bound roll and pitch linearised about the setpoint's (ZYX Euler) roll and pitch: a box, with a
+1° margin beyond ``MPC_TILTMAX_AIR`` so that a setpoint at the limit (the position loop saturates
+there) is not itself on the bound, which would leave the QP degenerate and ADMM slow. The position
+loop already keeps the setpoint within the limit; the rows keep the plan from overshooting it.
+
+The vertical channel has two modes. Without a reference horizon (the default) it follows the
+commanded collective thrust's implied vertical acceleration: z, w are weighted as deviations from the
+path ``z + w t + a_sp t²/2`` that the setpoint's thrust flies without motor lag
+(``a_sp = g − T_sp (R(q_sp) e_z)_z / m``), so the MPC leads the motor lag, and when the motor bounds
+make it cut thrust for the torques it plans to win the lost height back. With ``ref`` (the position
+loop's :class:`ReferenceHorizon`) z and w are weighted against its vertical position and velocity at
+the prediction times: the MPC then also closes the altitude loop itself (the paper's altitude MPC),
+on top of what the thrust setpoint does.
+
+**Lag state.** The achieved thrust and torques are not measured: they are propagated through the motor
+lag from the commands applied between calls. ``update`` counts its own output as applied; when the
+caller flies another command instead (a fallback step), it says so with ``reset(state, that)``.
+
+**Warm start and budget.** Each solve starts from the LQR solution of the same weights from the
+current state (primal and dual: two fixed linear maps of x̂), which is the QP's optimum whenever no
+bound is active, so such a solve ends at the first termination check. OSQP stops after
+``AMPC_MAX_ITER`` iterations, never on wall time, so one seed stays one flight. A solve not
+``solved`` within that budget, or non-finite input, is a *failure*: ``diagnostics.last_ok`` is False,
+the setpoint returned is the solver's last iterate if finite (else hover thrust, no torque), and the
+caller should fly its fallback (attitude P + rate PID) for that step.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from autopilot.control.allocation import AllocationConfig
+from autopilot.control.attitude import AttitudeConfig
+from autopilot.control.mpc_attitude_model import INPUTS, STATES, AttitudeModel, state_index, terminal_weight
+from autopilot.control.thrust_vector import ThrustVectorConfig
+from autopilot.paramspec import config_from_values, param
+from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHorizon, TorqueThrustSetpoint
+from flightkit.airframe import Airframe
+from flightkit.frames import GRAVITY_MPS2, euler_from_quat, quat_conjugate, quat_multiply
+
+_SOFT_WEIGHT = 100.0
+"""Quadratic penalty on a soft bound's scaled slack, relative to the largest scaled stage weight."""
+
+_TILT_MARGIN_RAD = math.radians(1.0)
+"""How far beyond MPC_TILTMAX_AIR the tilt rows sit (see the module text)."""
+
+_EPS_ABS = 1e-6
+"""OSQP's absolute tolerance: negligible, AMPC_EPS (relative) decides. The scaled problem's residuals
+are O(1), but its yaw gradients are small: an absolute tolerance near AMPC_EPS would leave yaw unsolved."""
+
+_RHO = 0.3
+"""OSQP's initial step size (fewest iterations in the tail on the bench's aggressive square)."""
+
+_HEIGHT_SCALE_M = 0.1
+_SPEED_SCALE_MPS = 1.0
+"""Scales of the vertical deviations in the QP's variables (their size over a horizon)."""
+
+_ACTIVE_DUAL = 1e-7
+"""A row is active when its multiplier exceeds this; OSQP's ADMM leaves the multipliers of rows strictly
+inside their bounds at zero (up to rounding)."""
+
+_LAG_FRESH_US = 20_000
+"""A lag estimate older than this (µs) is stale: ``reset`` then takes the given command as achieved."""
+
+_GAP_MAX_US = 100_000
+"""A longer gap between calls (µs) restarts the lag estimate from the last command."""
+
+_RATE_STATES = [state_index(ch, 1) for ch in (1, 2, 3)]
+_TILT_STATES = [state_index(ch, 0) for ch in (1, 2)]
+
+
+class ConstraintKind(enum.Flag):
+    """The kinds of constraint the MPC has; a solve reports the set of kinds at a bound (an int mask)."""
+
+    NONE = 0
+    RATE = enum.auto()  # 1: a body rate at MC_*RATE_MAX
+    MOTOR = enum.auto()  # 2: a motor at MOT_CMD_MIN or MOT_CMD_MAX
+    TILT = enum.auto()  # 4: roll or pitch at MPC_TILTMAX_AIR (+1°)
+    THRUST = enum.auto()  # 8: collective thrust at MPC_THR_MIN or MPC_THR_MAX
+
+
+CONSTRAINT_KINDS: tuple[ConstraintKind, ...] = (
+    ConstraintKind.RATE,
+    ConstraintKind.MOTOR,
+    ConstraintKind.TILT,
+    ConstraintKind.THRUST,
+)
+"""Every kind, in bit order."""
+
+
+@dataclass
+class AttitudeMpcConfig:
+    """Horizon, weights and solver settings (prefix AMPC_); the bounds are the vehicle's own parameters.
+
+    ``attitude`` (``MC_ROLLRATE_MAX``, ``MC_PITCHRATE_MAX``, ``MC_YAWRATE_MAX``) and ``thrust``
+    (``MPC_TILTMAX_AIR``, ``MPC_THR_MIN``, ``MPC_THR_MAX``) are the configs that own those parameters;
+    build with :meth:`from_values` so they come from the same parameter values.
+    """
+
+    horizon: int = param("AMPC_HORIZON", 12, 3, 60, "", "Prediction horizon (steps)", is_int=True)
+    dt_s: float = param("AMPC_DT_S", 0.008, 0.002, 0.05, "s", "Prediction step")
+    q_att_rp: float = param("AMPC_Q_ATT_RP", 60.0, 0.01, 1e4, "1/(rad^2 s)", "Weight on roll/pitch error")
+    q_att_y: float = param("AMPC_Q_ATT_Y", 0.5, 0.01, 1e4, "1/(rad^2 s)", "Weight on yaw error")
+    q_rate_rp: float = param(
+        "AMPC_Q_RATE_RP", 0.3, 0.0, 1e3, "s/rad^2", "Weight on roll/pitch rate"
+    )
+    q_rate_y: float = param("AMPC_Q_RATE_Y", 0.1, 0.0, 1e3, "s/rad^2", "Weight on yaw rate")
+    q_z: float = param("AMPC_Q_Z", 20.0, 0.01, 1e4, "1/(m^2 s)", "Weight on height error")
+    q_w: float = param("AMPC_Q_W", 2.0, 0.0, 1e4, "s/m^2", "Weight on vertical speed error")
+    r_acc_rp: float = param(
+        "AMPC_R_ACC_RP", 1e-3, 1e-7, 10.0, "s^3/rad^2", "Weight on roll/pitch angular accel command"
+    )
+    r_acc_y: float = param(
+        "AMPC_R_ACC_Y", 1e-2, 1e-7, 10.0, "s^3/rad^2", "Weight on yaw angular accel command"
+    )
+    r_thr: float = param(
+        "AMPC_R_THR", 0.02, 1e-6, 100.0, "s^3/m^2", "Weight on specific thrust off the setpoint's"
+    )
+    max_iter: int = param("AMPC_MAX_ITER", 100, 5, 4000, "", "OSQP iteration budget per solve", is_int=True)
+    eps: float = param("AMPC_EPS", 3e-3, 1e-6, 1e-1, "", "OSQP relative tolerance")
+    attitude: AttitudeConfig = field(default_factory=AttitudeConfig)
+    thrust: ThrustVectorConfig = field(default_factory=ThrustVectorConfig)
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, float]) -> AttitudeMpcConfig:
+        """The config from parameter values, its ``attitude`` and ``thrust`` limits included."""
+        cfg = config_from_values(cls, values)
+        cfg.attitude = config_from_values(AttitudeConfig, values)
+        cfg.thrust = config_from_values(ThrustVectorConfig, values)
+        return cfg
+
+
+@dataclass(frozen=True)
+class AttitudeMpcDiagnostics:
+    """Counts since construction and what the last call did."""
+
+    solves: int  # QPs solved or attempted
+    failures: int  # calls not solved within the budget, or with non-finite input
+    last_ok: bool  # the last call's output is the MPC's (else: fly the fallback)
+    last_status: str  # OSQP's status text, or why no QP was solved
+    last_solve_time_s: float  # wall time of the last OSQP update + solve (s)
+    last_iterations: int
+    last_active: ConstraintKind  # kinds at a bound anywhere in the last solution's horizon
+    active_counts: tuple[int, ...]  # solves with each kind of CONSTRAINT_KINDS active
+
+
+@dataclass(frozen=True)
+class AttitudeMpcPlan:
+    """The last solution: predicted rotation from the attitude at solve time (body FRD, rad) and body
+    rates (rad/s), (N+1, 3); the planned thrust (N,) and torques (N, 3)."""
+
+    rotation_frd_rad: np.ndarray
+    rates_frd_rps: np.ndarray
+    thrust_n: np.ndarray
+    torque_frd_nm: np.ndarray
+
+
+class AttitudeMpcController:
+    """Attitude/thrust setpoint + estimate → thrust (N) and body torques (N m): eq (13) on OSQP."""
+
+    def __init__(self, config: AttitudeMpcConfig, airframe: Airframe, allocation: AllocationConfig) -> None:
+        self.config = cfg = config
+        self.airframe = airframe
+        self.n = int(cfg.horizon)
+        if self.n < 2:
+            raise ValueError(f"AMPC_HORIZON must be at least 2, got {self.n}")
+        self.model = model = AttitudeModel.build(airframe, cfg.dt_s)
+        self._scale = model.input_scale
+        self._inertia = model.input_scale[1:]
+        # Eq (10) in the model's units: u (m/s², rad/s²) = share_to_u @ (ω_i²/ω_max²), and back.
+        self._share_to_u = model.wrench_per_share / self._scale[:, None]
+        self._u_to_share = np.linalg.inv(self._share_to_u)
+        att = cfg.attitude
+        self.rate_max_rps = np.radians([att.rollrate_max_dps, att.pitchrate_max_dps, att.yawrate_max_dps])
+        self.tilt_max_rad = math.radians(cfg.thrust.tilt_max_deg)
+        self._f_min = cfg.thrust.thr_min * airframe.max_thrust_n / airframe.mass_kg
+        self._f_max = cfg.thrust.thr_max * airframe.max_thrust_n / airframe.mass_kg
+        self._share_min = allocation.cmd_min**2
+        self._share_max = allocation.cmd_max**2
+        self._idle_u = self._share_to_u @ np.full(4, self._share_min)
+        self._setup_qp()
+
+        self._solves = 0
+        self._failures = 0
+        self._active_counts = [0] * len(CONSTRAINT_KINDS)
+        self._last_ok = True
+        self._last_status = "not run"
+        self._last_solve_time_s = 0.0
+        self._last_iterations = 0
+        self._last_active = ConstraintKind.NONE
+        self._plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # solution, e, trim shares
+        self._last_thrust_n = 0.0
+        self._lag_time_us: int | None = None
+        self.reset(EstimatedState(time_us=0), None)
+
+    # ----------------------------------------------------------------------------------- QP structure
+    def _setup_qp(self) -> None:
+        """Build the QP once, in scaled variables: states ``x = dx · x̃``, motor shares
+        ``s = s_trim + ds · ṽ``, slacks; afterwards only its vectors change."""
+        cfg, n, nx, nu = self.config, self.n, STATES, INPUTS
+        q_diag = np.zeros(nx)
+        weights = (
+            (cfg.q_z, cfg.q_w),
+            (cfg.q_att_rp, cfg.q_rate_rp),
+            (cfg.q_att_rp, cfg.q_rate_rp),
+            (cfg.q_att_y, cfg.q_rate_y),
+        )
+        for ch, (q_pos, q_vel) in enumerate(weights):
+            q_diag[state_index(ch, 0)] = q_pos * cfg.dt_s
+            q_diag[state_index(ch, 1)] = q_vel * cfg.dt_s
+        r_u = np.diag([cfg.r_thr, cfg.r_acc_rp, cfg.r_acc_rp, cfg.r_acc_y]) * cfg.dt_s
+        # Scales: motor shares by half their range; each achieved input by what that half range gives
+        # on its axis alone; rates by their bounds.
+        self._ds = ds = 0.5 * (self._share_max - self._share_min)
+        du = ds / np.abs(self._u_to_share).max(axis=0)
+        dx = np.empty(nx)
+        for ch in range(4):
+            dx[state_index(ch, 0)] = _HEIGHT_SCALE_M if ch == 0 else 1.0
+            dx[state_index(ch, 1)] = _SPEED_SCALE_MPS if ch == 0 else self.rate_max_rps[ch - 1]
+            dx[state_index(ch, 2)] = du[ch]
+        self._dx = dx
+        g_s = self._share_to_u * ds  # model input per scaled share
+        a_s = self.model.a * dx[None, :] / dx[:, None]
+        b_s = (self.model.b / dx[:, None]) @ g_s
+        q_s, r_s = q_diag * dx**2, g_s.T @ r_u @ g_s
+        cost_scale = 1.0 / max(q_s.max(), np.diag(r_s).max())
+        self._q_s, r_s = q_s * cost_scale, r_s * cost_scale
+        self._terminal_s = p_n = terminal_weight(a_s, b_s, self._q_s, r_s)
+
+        self._nxv = nx * (n + 1)  # state variables x̃_0..x̃_N
+        self._u0 = self._nxv  # index of ṽ_0
+        self._slack0 = self._nxv + nu * n
+        n_slack = len(_RATE_STATES) + len(_TILT_STATES)
+        nv = self._slack0 + n_slack
+        p_mat = sp.block_diag(
+            [
+                sp.csc_matrix((nx, nx)),
+                sp.kron(sp.eye(n - 1), sp.diags(self._q_s)),
+                sp.csc_matrix(p_n),
+                sp.kron(sp.eye(n), sp.csc_matrix(r_s)),
+                _SOFT_WEIGHT * sp.eye(n_slack),
+            ],
+            format="csc",
+        )
+        self._q = np.zeros(nv)
+
+        ax = sp.eye(self._nxv) - sp.kron(sp.eye(n + 1, k=-1), sp.csc_matrix(a_s))
+        bu = -sp.kron(sp.vstack([sp.csc_matrix((1, n)), sp.eye(n)]), sp.csc_matrix(b_s))
+        eq = sp.hstack([ax, bu, sp.csc_matrix((self._nxv, n_slack))])
+
+        def soft_rows(part_indices: list[int], slack_first: int) -> sp.csc_matrix:
+            """Rows (k, index, upper/lower) on x̃_1..x̃_N at ``part_indices``, one slack per index."""
+            rows, cols, vals = [], [], []
+            m = len(part_indices)
+            for k in range(1, n + 1):
+                for j, idx in enumerate(part_indices):
+                    r_up = 2 * (m * (k - 1) + j)
+                    for r, s_sign in ((r_up, -1.0), (r_up + 1, 1.0)):
+                        rows += [r, r]
+                        cols += [nx * k + idx, self._slack0 + slack_first + j]
+                        vals += [1.0, s_sign]
+            return sp.csc_matrix((vals, (rows, cols)), shape=(2 * m * n, nv))
+
+        def input_rows(per_step: np.ndarray) -> sp.csc_matrix:
+            """``per_step @ ṽ_k`` for k = 0..N-1."""
+            m = n * len(per_step)
+            zeros_x, zeros_s = sp.csc_matrix((m, self._nxv)), sp.csc_matrix((m, n_slack))
+            return sp.hstack([zeros_x, sp.kron(sp.eye(n), sp.csc_matrix(per_step)), zeros_s])
+
+        self._thrust_row_scale = du[0]
+        blocks = {
+            "eq": eq,
+            "rate": soft_rows(_RATE_STATES, 0),
+            "tilt": soft_rows(_TILT_STATES, len(_RATE_STATES)),
+            "motor": input_rows(np.eye(nu)),
+            "thrust": input_rows(g_s[:1] / du[0]),  # collective thrust, in units of its scale
+            "slack": sp.hstack([sp.csc_matrix((n_slack, self._slack0)), sp.eye(n_slack)]),
+        }
+        a_mat = sp.vstack(list(blocks.values()), format="csc")
+        starts = np.cumsum([0] + [blk.shape[0] for blk in blocks.values()])
+        self._rows = {name: slice(int(starts[i]), int(starts[i + 1])) for i, name in enumerate(blocks)}
+        # Constraint kinds by row range (contiguous, in CONSTRAINT_KINDS' order of the row blocks).
+        self._kind_rows = [
+            (self._rows["rate"], ConstraintKind.RATE),
+            (self._rows["tilt"], ConstraintKind.TILT),
+            (self._rows["motor"], ConstraintKind.MOTOR),
+            (self._rows["thrust"], ConstraintKind.THRUST),
+        ]
+        m_rows = a_mat.shape[0]
+        self._l = np.full(m_rows, -np.inf)
+        self._u = np.full(m_rows, np.inf)
+        self._l[self._rows["eq"]] = 0.0
+        self._u[self._rows["eq"]] = 0.0
+        self._l[self._rows["slack"]] = 0.0
+        self._set_rate_bounds(self.rate_max_rps)
+        # Views of the tilt rows' bounds, (N, roll/pitch, upper/lower row).
+        self._tilt_u = self._u[self._rows["tilt"]].reshape(n, 2, 2)
+        self._tilt_l = self._l[self._rows["tilt"]].reshape(n, 2, 2)
+        self._setup_warm_start(a_s, b_s, r_s, nv, m_rows)
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            p_mat,
+            self._q,
+            a_mat,
+            self._l,
+            self._u,
+            warm_starting=True,
+            polishing=False,
+            verbose=False,
+            eps_abs=_EPS_ABS,
+            eps_rel=cfg.eps,
+            rho=_RHO,
+            max_iter=int(cfg.max_iter),
+            check_termination=5,
+            adaptive_rho_interval=25,  # iteration-based, never time-based: deterministic
+        )
+        # Prediction times and the vertical indices used each step.
+        self._t_pred_s = np.arange(n + 1) * cfg.dt_s
+        self._iz = nx * np.arange(n + 1) + state_index(0, 0)
+        self._iw = nx * np.arange(n + 1) + state_index(0, 1)
+
+    def _setup_warm_start(self, a_s: np.ndarray, b_s: np.ndarray, r_s: np.ndarray, nv: int, m: int) -> None:
+        """The LQR's primal and dual solution as linear maps of the scaled initial state.
+
+        With P_N the Riccati solution, the LQR is optimal for the finite horizon too: states
+        ``x_k = A_clᵏ x_0``, inputs ``−K x_k``; multipliers ``−P x_{k+1}`` on the dynamics rows,
+        ``−Aᵀ P x_1`` on the initial-state rows, zero on every inequality (OSQP's sign convention).
+        """
+        n, nx, nu = self.n, STATES, INPUTS
+        p_n = self._terminal_s
+        k_lqr = np.linalg.solve(r_s + b_s.T @ p_n @ b_s, b_s.T @ p_n @ a_s)
+        a_cl = a_s - b_s @ k_lqr
+        powers = [np.eye(nx)]
+        for _ in range(n):
+            powers.append(a_cl @ powers[-1])
+        self._warm_x = np.zeros((nv, nx))
+        self._warm_y = np.zeros((m, nx))
+        for k in range(n + 1):
+            self._warm_x[nx * k : nx * (k + 1)] = powers[k]
+            if k > 0:
+                self._warm_y[nx * k : nx * (k + 1)] = -p_n @ powers[k]
+        self._warm_y[:nx] = -a_s.T @ p_n @ powers[1]
+        for k in range(n):
+            self._warm_x[self._u0 + nu * k : self._u0 + nu * (k + 1)] = -k_lqr @ powers[k]
+
+    def _set_rate_bounds(self, rate_max_rps: np.ndarray) -> None:
+        rows = self._rows["rate"]
+        lim = np.tile(np.asarray(rate_max_rps, dtype=float) / self._dx[_RATE_STATES], self.n)
+        self._u[rows][0::2] = lim
+        self._l[rows][1::2] = -lim
+
+    # ----------------------------------------------------------------------------------- interface
+    def reset(self, state: EstimatedState, last: TorqueThrustSetpoint | None) -> None:
+        """Continue from ``last``, the command flown since this controller's last call (or flying now).
+
+        If this controller ran within the last 20 ms, ``last`` replaces its own output as what was
+        applied since then (a fallback step); otherwise the motors are taken to have reached ``last``.
+        ``None`` (or a non-finite ``last``) starts from idle motors, as before takeoff.
+        """
+        torque = None if last is None else np.asarray(last.torque_frd_nm, dtype=float)[:3]
+        if last is None or torque is None or not (math.isfinite(last.thrust_n) and np.isfinite(torque).all()):
+            self._achieved = self._idle_u.copy()
+            self._applied = self._idle_u.copy()
+            self._lag_time_us = state.time_us
+            self._last_thrust_n = 0.0
+            return
+        thrust_n = max(float(last.thrust_n), 0.0)
+        applied = np.array([thrust_n, *torque]) / self._scale
+        lag_t = self._lag_time_us
+        if not (lag_t is not None and 0 <= state.time_us - lag_t <= _LAG_FRESH_US):
+            self._achieved = applied.copy()
+            self._lag_time_us = state.time_us
+        self._applied = applied
+        self._last_thrust_n = thrust_n
+
+    def limit_rates(self, rate_max_frd_rps: Sequence[float] | None) -> None:
+        """Bound the planned body rates (rad/s; roll, pitch, yaw) tighter, e.g. from touchdown to
+        disarm; ``None`` restores ``MC_*RATE_MAX``. Values above those limits are cut to them."""
+        if rate_max_frd_rps is None:
+            self._set_rate_bounds(self.rate_max_rps)
+            return
+        lim = np.abs(np.asarray(rate_max_frd_rps, dtype=float))
+        if lim.shape != (3,) or not np.isfinite(lim).all():
+            raise ValueError(f"rate limits must be three finite numbers (rad/s), got {rate_max_frd_rps!r}")
+        self._set_rate_bounds(np.minimum(lim, self.rate_max_rps))
+
+    def update(
+        self, state: EstimatedState, setpoint: AttitudeThrustSetpoint, ref: ReferenceHorizon | None = None
+    ) -> TorqueThrustSetpoint:
+        """One control step at ``state.time_us``; never NaN. See the module text for ``ref``."""
+        self._advance_lag(state.time_us)
+        q = _unit(state.quat_wxyz)
+        qd = _unit(setpoint.quat_wxyz)
+        rates = np.asarray(state.rates_frd_rps, dtype=float)
+        thrust_sp_n = float(setpoint.thrust_n)
+        if q is None or qd is None or not np.isfinite(rates).all() or not math.isfinite(thrust_sp_n):
+            return self._failed(state.time_us, "non-finite input", None, None)
+        self._last_thrust_n = thrust_sp_n = max(thrust_sp_n, 0.0)
+
+        f_sp = min(max(thrust_sp_n / self.airframe.mass_kg, self._f_min), self._f_max)
+        e = _rotation_vector(quat_multiply(quat_conjugate(q), qd))  # attitude error, body FRD (rad)
+        trim_u = np.array([f_sp, *(np.cross(rates, self._inertia * rates) / self._inertia)])
+        trim_s = self._u_to_share @ trim_u
+
+        x0 = np.empty(STATES)
+        x0[0:3] = (0.0, 0.0, self._achieved[0] - f_sp)
+        for ax in range(3):
+            i = state_index(ax + 1, 0)
+            x0[i : i + 3] = (-e[ax], rates[ax], self._achieved[ax + 1] - trim_u[ax + 1])
+        x0 /= self._dx
+        self._l[:STATES] = x0
+        self._u[:STATES] = x0
+
+        roll_sp, pitch_sp, _ = euler_from_quat(qd)
+        for ax, angle_sp in enumerate((roll_sp, pitch_sp)):
+            scale = self._dx[_TILT_STATES[ax]]
+            self._tilt_u[:, ax, 0] = (self.tilt_max_rad + _TILT_MARGIN_RAD - angle_sp) / scale
+            self._tilt_l[:, ax, 1] = (-self.tilt_max_rad - _TILT_MARGIN_RAD - angle_sp) / scale
+        mrows = self._rows["motor"]
+        self._l[mrows] = np.tile((self._share_min - trim_s) / self._ds, self.n)
+        self._u[mrows] = np.tile((self._share_max - trim_s) / self._ds, self.n)
+        trows = self._rows["thrust"]
+        self._l[trows] = (self._f_min - f_sp) / self._thrust_row_scale
+        self._u[trows] = (self._f_max - f_sp) / self._thrust_row_scale
+        self._vertical_cost(state, qd, f_sp, ref)
+
+        t0 = time.perf_counter()
+        solver = self._solver
+        solver.update(q=self._q, l=self._l, u=self._u)
+        solver.warm_start(x=self._warm_x @ x0, y=self._warm_y @ x0)
+        res = solver.solve(raise_error=False)
+        self._last_solve_time_s = time.perf_counter() - t0
+        self._solves += 1
+        info = res.info
+        self._last_iterations = int(info.iter)
+        x = res.x
+        finite = x is not None and bool(np.isfinite(x).all())
+        if int(info.status_val) != int(osqp.SolverStatus.OSQP_SOLVED) or not finite:
+            return self._failed(state.time_us, str(info.status), x if finite else None, trim_s)
+        self._last_ok = True
+        self._last_status = str(info.status)
+        self._plan = (x.copy(), e, trim_s)  # the solver reuses its buffers
+        self._last_active = active = self._active_kinds(res.y)
+        for i, kind in enumerate(CONSTRAINT_KINDS):
+            if kind in active:
+                self._active_counts[i] += 1
+        return self._output(state.time_us, trim_s + self._ds * x[self._u0 : self._u0 + INPUTS])
+
+    @property
+    def diagnostics(self) -> AttitudeMpcDiagnostics:
+        """Counts since construction and the last call's outcome."""
+        return AttitudeMpcDiagnostics(
+            solves=self._solves,
+            failures=self._failures,
+            last_ok=self._last_ok,
+            last_status=self._last_status,
+            last_solve_time_s=self._last_solve_time_s,
+            last_iterations=self._last_iterations,
+            last_active=self._last_active,
+            active_counts=tuple(self._active_counts),
+        )
+
+    @property
+    def last_plan(self) -> AttitudeMpcPlan | None:
+        """The prediction of the last successful solve (None before the first)."""
+        if self._plan is None:
+            return None
+        x, e, trim_s = self._plan
+        n = self.n
+        xs = x[: self._nxv].reshape(n + 1, STATES) * self._dx
+        shares = x[self._u0 : self._slack0].reshape(n, INPUTS) * self._ds + trim_s
+        wrench = shares @ self.model.wrench_per_share.T
+        rot = xs[:, [state_index(ch, 0) for ch in (1, 2, 3)]] + e
+        rates = xs[:, _RATE_STATES]
+        return AttitudeMpcPlan(rot, rates, wrench[:, 0].copy(), wrench[:, 1:].copy())
+
+    # ----------------------------------------------------------------------------------- internals
+    def _vertical_cost(
+        self, state: EstimatedState, qd: np.ndarray, f_sp: float, ref: ReferenceHorizon | None
+    ) -> None:
+        """Linear cost on z, w: zero (follow the thrust's implied path) or against ``ref``'s vertical."""
+        q, n = self._q, self.n
+        i_n = STATES * n
+        q[self._iz] = 0.0
+        q[self._iw] = 0.0
+        q[i_n : i_n + 3] = 0.0
+        target = None if ref is None else self._vertical_target(state, qd, f_sp, ref)
+        if target is None:
+            return
+        tz = target[0] / self._dx[state_index(0, 0)]
+        tw = target[1] / self._dx[state_index(0, 1)]
+        q[self._iz[1:n]] = -self._q_s[state_index(0, 0)] * tz[1:n]
+        q[self._iw[1:n]] = -self._q_s[state_index(0, 1)] * tw[1:n]
+        p_v = self._terminal_s[0:3, 0:2]  # terminal weight's vertical rows against (z, w)
+        q[i_n : i_n + 3] = -(p_v @ np.array([tz[n], tw[n]]))
+
+    def _vertical_target(
+        self, state: EstimatedState, qd: np.ndarray, f_sp: float, ref: ReferenceHorizon
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """``ref``'s z, w at the prediction times minus the thrust's implied path; None if unusable."""
+        pos = np.asarray(ref.pos_ned_m, dtype=float)
+        vel = np.asarray(ref.vel_ned_mps, dtype=float)
+        rows = min(len(pos), len(vel))
+        z_now = float(state.pos_ned_m[2])
+        w_now = float(state.vel_ned_mps[2])
+        if rows == 0 or not ref.dt_s > 0.0 or not (math.isfinite(z_now) and math.isfinite(w_now)):
+            return None
+        z_ref, w_ref = pos[:rows, 2], vel[:rows, 2]
+        if not (np.isfinite(z_ref).all() and np.isfinite(w_ref).all()):
+            return None
+        t_in = np.arange(rows) * ref.dt_s
+        t_out = self._t_pred_s + (state.time_us - ref.time_us) * 1e-6
+        beyond = np.maximum(t_out - t_in[-1], 0.0)  # past the horizon's end: constant velocity
+        zr = np.interp(t_out, t_in, z_ref) + beyond * w_ref[-1]
+        wr = np.interp(t_out, t_in, w_ref)
+        body_z_down = 1.0 - 2.0 * (qd[1] * qd[1] + qd[2] * qd[2])
+        a_sp = GRAVITY_MPS2 - f_sp * body_z_down
+        t = self._t_pred_s
+        return zr - (z_now + w_now * t + 0.5 * a_sp * t * t), wr - (w_now + a_sp * t)
+
+    def _active_kinds(self, y: np.ndarray) -> ConstraintKind:
+        out = ConstraintKind.NONE
+        for rows, kind in self._kind_rows:
+            if np.abs(y[rows]).max() > _ACTIVE_DUAL:
+                out |= kind
+        return out
+
+    def _failed(
+        self, time_us: int, status: str, x: np.ndarray | None, trim_s: np.ndarray | None
+    ) -> TorqueThrustSetpoint:
+        self._failures += 1
+        self._last_ok = False
+        self._last_status = status
+        self._last_active = ConstraintKind.NONE
+        if x is None or trim_s is None:
+            shares = self._u_to_share @ np.array([self._last_thrust_n / self._scale[0], 0.0, 0.0, 0.0])
+        else:
+            shares = trim_s + self._ds * x[self._u0 : self._u0 + INPUTS]
+        return self._output(time_us, shares)
+
+    def _output(self, time_us: int, shares: np.ndarray) -> TorqueThrustSetpoint:
+        """The setpoint of motor shares ``shares``; it becomes the applied command."""
+        self._applied = self._share_to_u @ shares
+        wrench = self.model.wrench_per_share @ shares
+        return TorqueThrustSetpoint(time_us, wrench[1:].copy(), float(wrench[0]))
+
+    def _advance_lag(self, time_us: int) -> None:
+        """Move the achieved-input estimate through the motor lag to ``time_us``."""
+        last, self._lag_time_us = self._lag_time_us, time_us
+        if last is None:
+            return
+        dt_us = time_us - last
+        if not 0 <= dt_us <= _GAP_MAX_US:
+            self._achieved = self._applied.copy()
+            return
+        tau = self.model.motor_time_constant_s
+        decay = math.exp(-dt_us * 1e-6 / tau) if tau > 0.0 else 0.0
+        self._achieved = self._applied + (self._achieved - self._applied) * decay
+
+
+def _unit(q: np.ndarray) -> np.ndarray | None:
+    q = np.asarray(q, dtype=float)
+    n = math.sqrt(float(q @ q)) if np.isfinite(q).all() else math.nan
+    if not n > 1e-6:
+        return None
+    return q / n
+
+
+def _rotation_vector(q: np.ndarray) -> np.ndarray:
+    """Axis × angle (rad) of a unit quaternion, the short way round (angle ≤ π)."""
+    if q[0] < 0.0:
+        q = -q
+    v = q[1:]
+    s = math.sqrt(float(v @ v))
+    if s < 1e-12:
+        return 2.0 * v
+    return v * (2.0 * math.atan2(s, q[0]) / s)
