@@ -15,10 +15,10 @@ lagged wrench components; inputs u1..u4 of eq 10) and returns the first input as
 Q and R are diagonal weights per second (times the prediction step); P_N is the discrete Riccati
 solution, the infinite-horizon terminal cost. The QP's inputs are the four motor shares ω_i²/ω_max²
 (eq 10 maps them linearly to u1..u4), so the motor limits are plain bounds on the variables; every
-variable is scaled to O(1). Rate and tilt bounds are soft, one slack per axis with a quadratic
-penalty 100 times the largest stage weight, so the QP stays feasible when the vehicle is already
-beyond a bound (a disturbance, a take-over); motors and thrust are hard. A planned rate beyond its
-bound therefore means the bound could not be met.
+variable is scaled to O(1). Rate and tilt bounds are soft: one slack per axis, shared by the
+horizon, with a quadratic penalty 1000 times the largest stage weight, so the QP stays feasible when
+the vehicle is already beyond a bound (a disturbance, a take-over) and a bound gives way by about
+1.5 % of itself in the steepest steps (tests: a ±35° roll step). Motors and thrust are hard.
 
 **Trim and references.** The model runs in deviation from the trim: the setpoint's collective thrust,
 and the torque ``ω × Jω`` at the measured rates (the gyroscopic term, as the rate PID adds it). The
@@ -72,7 +72,7 @@ from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHo
 from flightkit.airframe import Airframe
 from flightkit.frames import GRAVITY_MPS2, euler_from_quat, quat_conjugate, quat_multiply
 
-_SOFT_WEIGHT = 100.0
+_SOFT_WEIGHT = 1000.0
 """Quadratic penalty on a soft bound's scaled slack, relative to the largest scaled stage weight."""
 
 _TILT_MARGIN_RAD = math.radians(1.0)
@@ -82,8 +82,9 @@ _EPS_ABS = 1e-6
 """OSQP's absolute tolerance: negligible, AMPC_EPS (relative) decides. The scaled problem's residuals
 are O(1), but its yaw gradients are small: an absolute tolerance near AMPC_EPS would leave yaw unsolved."""
 
-_RHO = 0.3
-"""OSQP's initial step size (fewest iterations in the tail on the bench's aggressive square)."""
+_RHO = 1.0
+"""OSQP's initial step size; with OSQP's own scaling off (the variables are scaled here), the fewest
+iterations in the tail of aggressive steps."""
 
 _HEIGHT_SCALE_M = 0.1
 _SPEED_SCALE_MPS = 1.0
@@ -134,11 +135,11 @@ class AttitudeMpcConfig:
     horizon: int = param("AMPC_HORIZON", 12, 3, 60, "", "Prediction horizon (steps)", is_int=True)
     dt_s: float = param("AMPC_DT_S", 0.008, 0.002, 0.05, "s", "Prediction step")
     q_att_rp: float = param("AMPC_Q_ATT_RP", 60.0, 0.01, 1e4, "1/(rad^2 s)", "Weight on roll/pitch error")
-    q_att_y: float = param("AMPC_Q_ATT_Y", 0.5, 0.01, 1e4, "1/(rad^2 s)", "Weight on yaw error")
+    q_att_y: float = param("AMPC_Q_ATT_Y", 1.0, 0.01, 1e4, "1/(rad^2 s)", "Weight on yaw error")
     q_rate_rp: float = param(
         "AMPC_Q_RATE_RP", 0.3, 0.0, 1e3, "s/rad^2", "Weight on roll/pitch rate"
     )
-    q_rate_y: float = param("AMPC_Q_RATE_Y", 0.1, 0.0, 1e3, "s/rad^2", "Weight on yaw rate")
+    q_rate_y: float = param("AMPC_Q_RATE_Y", 0.05, 0.0, 1e3, "s/rad^2", "Weight on yaw rate")
     q_z: float = param("AMPC_Q_Z", 20.0, 0.01, 1e4, "1/(m^2 s)", "Weight on height error")
     q_w: float = param("AMPC_Q_W", 2.0, 0.0, 1e4, "s/m^2", "Weight on vertical speed error")
     r_acc_rp: float = param(
@@ -224,7 +225,8 @@ class AttitudeMpcController:
         self._last_active = ConstraintKind.NONE
         self._plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # solution, e, trim shares
         self._last_thrust_n = 0.0
-        self._lag_time_us: int | None = None
+        self._lag_time_us: int | None = None  # time of the lag estimate
+        self._last_update_us: int | None = None  # time of the last update since a fresh start
         self.reset(EstimatedState(time_us=0), None)
 
     # ----------------------------------------------------------------------------------- QP structure
@@ -344,6 +346,7 @@ class AttitudeMpcController:
             eps_abs=_EPS_ABS,
             eps_rel=cfg.eps,
             rho=_RHO,
+            scaling=0,
             max_iter=int(cfg.max_iter),
             check_termination=5,
             adaptive_rho_interval=25,  # iteration-based, never time-based: deterministic
@@ -396,12 +399,13 @@ class AttitudeMpcController:
             self._achieved = self._idle_u.copy()
             self._applied = self._idle_u.copy()
             self._lag_time_us = state.time_us
+            self._last_update_us = None
             self._last_thrust_n = 0.0
             return
         thrust_n = max(float(last.thrust_n), 0.0)
         applied = np.array([thrust_n, *torque]) / self._scale
-        lag_t = self._lag_time_us
-        if not (lag_t is not None and 0 <= state.time_us - lag_t <= _LAG_FRESH_US):
+        ran = self._last_update_us
+        if not (ran is not None and 0 <= state.time_us - ran <= _LAG_FRESH_US):
             self._achieved = applied.copy()
             self._lag_time_us = state.time_us
         self._applied = applied
@@ -423,6 +427,7 @@ class AttitudeMpcController:
     ) -> TorqueThrustSetpoint:
         """One control step at ``state.time_us``; never NaN. See the module text for ``ref``."""
         self._advance_lag(state.time_us)
+        self._last_update_us = state.time_us
         q = _unit(state.quat_wxyz)
         qd = _unit(setpoint.quat_wxyz)
         rates = np.asarray(state.rates_frd_rps, dtype=float)

@@ -1,0 +1,317 @@
+"""The attitude + vertical MPC, closed on the SITL plant (rigid body, motor lag, drag) at 250 Hz.
+
+GIVEN a hovering vehicle WHEN the attitude MPC flies it THEN hover holds, steps are tracked within
+the body-rate bounds, the motors stay within [idle, max], the bounds show in the diagnostics, an
+over-budget solve is reported, and taking over from the PID inner loop is bumpless.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from autopilot.control import (
+    AllocationConfig,
+    AttitudeConfig,
+    AttitudeController,
+    ControlAllocator,
+    RateController,
+    wrench_from_commands,
+)
+from autopilot.control.mpc_attitude import (
+    CONSTRAINT_KINDS,
+    AttitudeMpcConfig,
+    AttitudeMpcController,
+    ConstraintKind,
+)
+from autopilot.control.thrust_vector import ThrustVectorConfig
+from autopilot.paramspec import specs_of
+from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHorizon, TorqueThrustSetpoint
+from flightkit.airframe import load_airframe
+from flightkit.frames import GRAVITY_MPS2, euler_from_quat, quat_from_euler
+from sitl.dynamics import PlantState, QuadrotorModel
+
+AF = load_airframe()
+ALLOC = AllocationConfig()
+HOVER_N = AF.mass_kg * GRAVITY_MPS2
+FRAME_US = 4000  # 250 Hz
+RATE_MAX_RPS = np.radians([220.0, 220.0, 200.0])  # MC_ROLLRATE_MAX, MC_PITCHRATE_MAX, MC_YAWRATE_MAX
+FORWARD = np.column_stack([wrench_from_commands(np.sqrt(np.eye(4)[i]), AF) for i in range(4)])
+"""Eq (10) on the motor shares ω_i²/ω_max²: (thrust N, torques N m) = FORWARD @ shares."""
+
+Setpoints = Callable[[float], AttitudeThrustSetpoint]
+
+
+def attitude(roll_deg: float = 0.0, pitch_deg: float = 0.0, yaw_deg: float = 0.0) -> AttitudeThrustSetpoint:
+    """That attitude with the thrust that holds height there."""
+    r, p = math.radians(roll_deg), math.radians(pitch_deg)
+    q = quat_from_euler(r, p, math.radians(yaw_deg))
+    return AttitudeThrustSetpoint(0, q, HOVER_N / (math.cos(r) * math.cos(p)))
+
+
+def step_at(t_step_s: float, before: AttitudeThrustSetpoint, after: AttitudeThrustSetpoint) -> Setpoints:
+    return lambda t: after if t >= t_step_s else before
+
+
+@dataclass
+class Flight:
+    """250 Hz samples of a closed-loop run."""
+
+    t_s: list[float] = field(default_factory=list)
+    euler_rad: list[tuple[float, float, float]] = field(default_factory=list)
+    rates_rps: list[np.ndarray] = field(default_factory=list)
+    down_m: list[float] = field(default_factory=list)
+    commands: list[np.ndarray] = field(default_factory=list)
+    shares: list[np.ndarray] = field(default_factory=list)  # ω_i²/ω_max² the setpoint asks for
+    planned_rates_rps: list[np.ndarray] = field(default_factory=list)
+
+    def array(self, name: str) -> np.ndarray:
+        return np.array(getattr(self, name))
+
+
+class Vehicle:
+    """The SITL rigid body + motors at 1 kHz, hovering at 5 m, seen through a perfect estimate."""
+
+    def __init__(self, euler_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        self.model = QuadrotorModel(AF)
+        self.allocator = ControlAllocator(ALLOC, AF)
+        w = AF.hover_rotor_speed_radps
+        q = quat_from_euler(*np.radians(euler_deg))
+        self.state = PlantState(
+            (0.0, 0.0, -5.0), quat_wxyz=tuple(q), rotor_speeds_radps=(w,) * 4, on_ground=False
+        )
+        self.time_us = 0
+
+    def estimate(self) -> EstimatedState:
+        s = self.state
+        return EstimatedState(
+            self.time_us, np.array(s.pos_ned_m), np.array(s.vel_ned_mps), np.array(s.quat_wxyz),
+            np.array(s.rates_frd_rps), valid=True,
+        )
+
+    def apply(self, torque_sp: TorqueThrustSetpoint) -> np.ndarray:
+        commands = self.allocator.allocate(torque_sp).commands
+        for _ in range(4):
+            self.state = self.model.step(self.state, tuple(commands), 0.001)
+        self.time_us += FRAME_US
+        return commands
+
+    def fly(
+        self,
+        mpc: AttitudeMpcController,
+        setpoints: Setpoints,
+        duration_s: float,
+        ref: ReferenceHorizon | None = None,
+    ) -> Flight:
+        out = Flight()
+        for _ in range(round(duration_s * 250)):
+            t_s = self.time_us * 1e-6
+            torque_sp = mpc.update(self.estimate(), setpoints(t_s), ref)
+            out.shares.append(np.linalg.solve(FORWARD, [torque_sp.thrust_n, *torque_sp.torque_frd_nm]))
+            plan = mpc.last_plan
+            out.planned_rates_rps.append(np.abs(plan.rates_frd_rps).max(axis=0) if plan else np.zeros(3))
+            out.commands.append(self.apply(torque_sp))
+            out.t_s.append(t_s)
+            out.euler_rad.append(euler_from_quat(np.array(self.state.quat_wxyz)))
+            out.rates_rps.append(np.array(self.state.rates_frd_rps))
+            out.down_m.append(self.state.pos_ned_m[2])
+        return out
+
+
+def mpc(**changes: float) -> AttitudeMpcController:
+    return AttitudeMpcController(dataclasses.replace(AttitudeMpcConfig(), **changes), AF, ALLOC)
+
+
+def started(controller: AttitudeMpcController, vehicle: Vehicle) -> AttitudeMpcController:
+    """Take over a vehicle whose motors already spin at hover."""
+    controller.reset(vehicle.estimate(), TorqueThrustSetpoint(0, np.zeros(3), HOVER_N))
+    return controller
+
+
+def test_hover_holds_and_every_solve_ends_at_the_first_check() -> None:
+    vehicle = Vehicle()
+    controller = started(mpc(), vehicle)
+    flight = vehicle.fly(controller, lambda t: attitude(), 2.0)
+    assert np.abs(flight.array("euler_rad")).max() < math.radians(0.01)
+    assert np.abs(flight.array("down_m") + 5.0).max() < 1e-3
+    d = controller.diagnostics
+    assert d.solves == 500 and d.failures == 0 and d.last_ok
+    assert d.last_iterations == 5  # the LQR warm start is the optimum when nothing binds
+    assert d.active_counts == (0,) * len(CONSTRAINT_KINDS) and d.last_active == ConstraintKind.NONE
+
+
+def test_an_attitude_step_is_tracked_within_the_rate_bounds_and_faster_than_the_pid() -> None:
+    setpoints = step_at(0.1, attitude(), attitude(20.0, -10.0))
+    vehicle = Vehicle()
+    flight = vehicle.fly(started(mpc(), vehicle), setpoints, 1.0)
+    euler, t = flight.array("euler_rad"), flight.array("t_s")
+    assert abs(math.degrees(euler[-1, 0]) - 20.0) < 0.2 and abs(math.degrees(euler[-1, 1]) + 10.0) < 0.2
+    assert math.degrees(euler[:, 0].max()) < 20.5  # no real overshoot
+    assert (np.abs(flight.array("rates_rps")) <= RATE_MAX_RPS).all()
+    t90_mpc = t[np.argmax(euler[:, 0] >= math.radians(18.0))] - 0.1
+
+    pid_vehicle = Vehicle()
+    att, rate = AttitudeController(), RateController(None, AF)
+    roll = []
+    for _ in range(250):
+        est = pid_vehicle.estimate()
+        pid_vehicle.apply(rate.update(est, att.update(est, setpoints(est.time_us * 1e-6))))
+        roll.append(euler_from_quat(np.array(pid_vehicle.state.quat_wxyz))[0])
+    t90_pid = t[np.argmax(np.array(roll) >= math.radians(18.0))] - 0.1
+    assert t90_mpc < t90_pid
+
+
+def test_motor_commands_stay_within_idle_and_max_in_an_aggressive_manoeuvre() -> None:
+    setpoints = step_at(0.1, attitude(-30.0, 0.0, 0.0), attitude(35.0, 10.0, 30.0))
+    vehicle = Vehicle((-30.0, 0.0, 0.0))
+    controller = started(mpc(), vehicle)
+    flight = vehicle.fly(controller, setpoints, 1.0)
+    shares = flight.array("shares")
+    tol = 5e-3  # the solver's relative tolerance
+    assert shares.min() >= ALLOC.cmd_min**2 - tol and shares.max() <= ALLOC.cmd_max**2 + tol
+    assert controller.diagnostics.active_counts[CONSTRAINT_KINDS.index(ConstraintKind.MOTOR)] > 0
+    commands = flight.array("commands")
+    assert commands.min() >= ALLOC.cmd_min and commands.max() <= ALLOC.cmd_max
+    assert controller.diagnostics.failures == 0
+
+
+def test_the_rate_bound_binds_in_an_aggressive_step_and_shows_in_the_diagnostics() -> None:
+    setpoints = step_at(0.1, attitude(-35.0), attitude(35.0))
+    flights, controllers = {}, {}
+    for name, rate_max_dps in (("bounded", 220.0), ("unbounded", 1000.0)):
+        vehicle = Vehicle((-35.0, 0.0, 0.0))
+        cfg = dataclasses.replace(
+            AttitudeMpcConfig(), attitude=AttitudeConfig(rollrate_max_dps=rate_max_dps)
+        )
+        controllers[name] = started(AttitudeMpcController(cfg, AF, ALLOC), vehicle)
+        flights[name] = vehicle.fly(controllers[name], setpoints, 0.8)
+    rate_kind = CONSTRAINT_KINDS.index(ConstraintKind.RATE)
+    # Without the bound the same weights would roll faster than MC_ROLLRATE_MAX...
+    assert np.abs(flights["unbounded"].array("rates_rps")[:, 0]).max() > 1.15 * RATE_MAX_RPS[0]
+    assert controllers["unbounded"].diagnostics.active_counts[rate_kind] == 0
+    # ...with it the plan rides the bound, and the vehicle stays within it.
+    bounded = flights["bounded"]
+    assert controllers["bounded"].diagnostics.active_counts[rate_kind] >= 10
+    assert bounded.array("planned_rates_rps")[:, 0].max() <= 1.02 * RATE_MAX_RPS[0]
+    assert np.abs(bounded.array("rates_rps")[:, 0]).max() <= 1.02 * RATE_MAX_RPS[0]
+    assert abs(math.degrees(bounded.array("euler_rad")[-1, 0]) - 35.0) < 0.5
+
+
+def test_tighter_rate_limits_bound_the_plan_and_none_restores_them() -> None:
+    vehicle = Vehicle()
+    controller = started(mpc(), vehicle)
+    limit = math.radians(30.0)
+    controller.limit_rates([limit, limit, limit])
+    flight = vehicle.fly(controller, step_at(0.0, attitude(), attitude(10.0, -10.0, 20.0)), 0.6)
+    assert flight.array("planned_rates_rps").max() <= 1.02 * limit
+    controller.limit_rates(None)
+    fast = vehicle.fly(controller, lambda t: attitude(-10.0), 0.3)
+    assert fast.array("planned_rates_rps").max() > 2.0 * limit
+    with pytest.raises(ValueError, match="three finite"):
+        controller.limit_rates([limit, math.nan, limit])
+
+
+def test_a_solve_over_its_iteration_budget_is_reported_as_a_failure() -> None:
+    vehicle = Vehicle((-35.0, 0.0, 0.0))
+    controller = started(mpc(max_iter=5), vehicle)
+    estimate = vehicle.estimate()
+    out = controller.update(estimate, attitude(35.0, 10.0, 90.0))
+    d = controller.diagnostics
+    assert not d.last_ok and d.failures == 1 and d.solves == 1
+    assert "maximum iterations" in d.last_status and d.last_iterations == 5
+    assert math.isfinite(out.thrust_n) and np.isfinite(out.torque_frd_nm).all()
+    # The same problem within the default budget is solved.
+    generous = started(mpc(), Vehicle((-35.0, 0.0, 0.0)))
+    generous.update(estimate, attitude(35.0, 10.0, 90.0))
+    assert generous.diagnostics.last_ok and generous.diagnostics.failures == 0
+
+
+def test_non_finite_input_is_a_failure_with_a_finite_output() -> None:
+    controller = mpc()
+    bad = EstimatedState(0, quat_wxyz=np.array([math.nan, 0.0, 0.0, 0.0]))
+    out = controller.update(bad, attitude())
+    d = controller.diagnostics
+    assert not d.last_ok and d.failures == 1 and d.solves == 0 and d.last_status == "non-finite input"
+    assert np.isfinite(out.torque_frd_nm).all() and math.isfinite(out.thrust_n)
+
+
+def test_taking_over_from_the_pid_inner_loop_is_bumpless() -> None:
+    """The PID flies a held 15° roll; the MPC takes over from its last command without a jump."""
+    sp = step_at(0.0, attitude(15.0), attitude(15.0))
+    vehicle = Vehicle((15.0, 0.0, 0.0))
+    att, rate = AttitudeController(), RateController(None, AF)
+    for _ in range(250):
+        est = vehicle.estimate()
+        last = rate.update(est, att.update(est, sp(0.0)))
+        before = vehicle.apply(last)
+    pid_vehicle = copy.deepcopy(vehicle)
+    pid_down = []
+    for _ in range(125):
+        est = pid_vehicle.estimate()
+        pid_vehicle.apply(rate.update(est, att.update(est, sp(0.0))))
+        pid_down.append(pid_vehicle.state.pos_ned_m[2])
+    jumps = {}
+    for name, given in (("with the last command", last), ("from scratch", None)):
+        taking_over = copy.deepcopy(vehicle)
+        controller = mpc()
+        controller.reset(taking_over.estimate(), given)
+        flight = taking_over.fly(controller, sp, 0.5)
+        jumps[name] = (
+            np.abs(flight.commands[0] - before).max(),
+            np.abs(np.degrees(flight.array("euler_rad")[:, 0]) - 15.0).max(),
+            np.abs(flight.array("down_m") - pid_down).max(),
+        )
+    cmd_jump, roll_dev_deg, height_dev_m = jumps["with the last command"]
+    assert cmd_jump < 0.02 and roll_dev_deg < 0.1 and height_dev_m < 0.005
+    assert jumps["from scratch"][0] > 0.05  # what bumpless avoids: the motors' lag state matters
+
+
+def test_yaw_turns_the_short_way_across_180_degrees() -> None:
+    vehicle = Vehicle((0.0, 0.0, 179.0))
+    flight = vehicle.fly(started(mpc(), vehicle), lambda t: attitude(yaw_deg=-179.0), 2.0)
+    yaw = np.degrees(flight.array("euler_rad")[:, 2])
+    yaw_unwrapped = np.degrees(np.unwrap(np.radians(yaw)))
+    assert yaw_unwrapped.max() < 181.5 and yaw_unwrapped.min() > 178.5
+    assert abs(yaw_unwrapped[-1] - 181.0) < 0.2
+
+
+def test_without_a_reference_the_vertical_follows_the_thrust_setpoint() -> None:
+    vehicle = Vehicle()
+    climb = AttitudeThrustSetpoint(0, quat_from_euler(0.0, 0.0, 0.0), HOVER_N + 0.8)  # 1 m/s² up
+    flight = vehicle.fly(started(mpc(), vehicle), lambda t: climb, 1.0)
+    thrust = np.array([FORWARD[0] @ s for s in flight.shares])
+    assert thrust[-50:] == pytest.approx(HOVER_N + 0.8, abs=0.02)
+    # It leads the motor lag: the first commands exceed the setpoint.
+    assert thrust[:3].max() > HOVER_N + 0.8 + 0.1
+
+
+def test_a_vertical_reference_is_tracked_by_the_mpc_itself() -> None:
+    """The paper's altitude MPC: with the reference horizon, z follows it at hover thrust."""
+    vehicle = Vehicle()
+    rows = 21
+    target = np.tile([0.0, 0.0, -5.5], (rows, 1))
+    ref = ReferenceHorizon(0, 0.05, target, np.zeros((rows, 3)), np.zeros((rows, 3)), np.zeros(rows))
+    controller = started(mpc(), vehicle)
+    flight = vehicle.fly(controller, lambda t: attitude(), 3.0, ref=dataclasses.replace(ref))
+    down = flight.array("down_m")
+    assert abs(down[-1] + 5.5) < 0.01
+    assert down.min() > -5.55  # overshoot under 5 cm
+    assert controller.diagnostics.failures == 0
+
+
+def test_parameters_are_data_and_the_limits_come_from_their_owners() -> None:
+    names = [s.name for s in specs_of(AttitudeMpcConfig)]
+    assert all(n.startswith("AMPC_") and len(n) <= 16 for n in names) and len(set(names)) == len(names)
+    values = {"AMPC_HORIZON": 8, "MC_ROLLRATE_MAX": 150.0, "MPC_TILTMAX_AIR": 30.0}
+    cfg = AttitudeMpcConfig.from_values(values)
+    assert cfg.horizon == 8 and cfg.attitude.rollrate_max_dps == 150.0 and cfg.thrust.tilt_max_deg == 30.0
+    controller = AttitudeMpcController(cfg, AF, ALLOC)
+    assert controller.rate_max_rps[0] == pytest.approx(math.radians(150.0))
+    assert controller.tilt_max_rad == pytest.approx(math.radians(30.0))
+    assert ThrustVectorConfig().tilt_max_deg == 35.0  # the default the MPC shares
