@@ -6,7 +6,11 @@ noise on the position/velocity estimate so every QP differs. Reports median / p9
 time (wall clock around OSQP update + solve), iterations, fallbacks, the whole 50 Hz update time, and
 the straight-leg cross-track RMSE. Writes ``bench/out/mpc.json``.
 
-    .venv/bin/python -m bench.bench_mpc [--horizons 10 20 40] [--seed 1]
+The attitude MPC (``--controller mpc-att``'s inner loop, :mod:`bench.mpc_att_flight`) has its own
+table and ``bench/out/mpc_att.json``: solve times at 250 Hz and its horizon over the square and an
+aggressive square, flown on the SITL plant model; ``--mpc-att`` runs only that part.
+
+    .venv/bin/python -m bench.bench_mpc [--horizons 10 20 40] [--seed 1] [--mpc-att]
 
 The machine is shared: tails (p99, max) include time the process was not scheduled.
 """
@@ -23,10 +27,14 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.control import MpcConfig, MpcPositionController, PidPositionController
+from autopilot.control.mpc_attitude import AttitudeMpcConfig
 from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHorizon
 from bench.flight_model import SquareMission, cross_track, fly, takeoff_metrics
+from bench.mpc_att_flight import AGGRESSIVE, NOMINAL, fly_square, kinds_share
 
 OUT_PATH = Path(__file__).with_name("out") / "mpc.json"
+ATT_OUT_PATH = Path(__file__).with_name("out") / "mpc_att.json"
+ATT_REPEATS = 3
 NOISE = {"noise_pos_m": 0.02, "noise_vel_mps": 0.03}
 
 
@@ -135,16 +143,76 @@ def print_table(results: dict) -> None:
     )
 
 
+def mpc_att_timings(seed: int, repeats: int = ATT_REPEATS) -> dict:
+    """The attitude MPC over the nominal and the aggressive square (seeded noise): solve time (raw, and
+    each solve's fastest of ``repeats`` identical flights, which takes out the time the process was
+    not scheduled), iterations, failures, constraint shares; the PID inner loop's tracking beside."""
+    config = AttitudeMpcConfig()
+    out: dict = {
+        "rate_hz": 250,
+        "horizon": config.horizon,
+        "dt_s": config.dt_s,
+        "max_iter": config.max_iter,
+        "repeats": repeats,
+    }
+    for name, square in (("nominal", NOMINAL), ("aggressive", AGGRESSIVE)):
+        logs = [fly_square(square, seed, config) for _ in range(max(repeats, 1))]
+        log = logs[0]
+        fastest = np.min([lg.solve_times_s for lg in logs], axis=0)
+        iters = np.asarray(log.iterations)
+        pid = fly_square(square, seed, None)
+        out[name] = {
+            "solves": log.solves,
+            "failures": log.failures,
+            "solve_ms": _ms(log.solve_times_s),
+            "solve_ms_fastest_of_repeats": _ms(list(fastest)),
+            "iterations": {
+                "median": float(np.median(iters)),
+                "p99": float(np.percentile(iters, 99)),
+                "max": int(iters.max()),
+            },
+            "active_share": {k: round(v, 4) for k, v in kinds_share(log).items()},
+            "tracking_rmse_m": round(log.tracking_rmse_m, 4),
+            "pid_inner_tracking_rmse_m": round(pid.tracking_rmse_m, 4),
+            "rates_max_dps": [round(float(v), 1) for v in np.degrees(log.rates_max_rps)],
+        }
+    return out
+
+
+def print_att_table(results: dict) -> None:
+    print(
+        f"attitude MPC at {results['rate_hz']} Hz, N = {results['horizon']} x {results['dt_s'] * 1e3:g} ms, "
+        f"budget {results['max_iter']} iterations (solve ms: raw / fastest of {results['repeats']} flights)"
+    )
+    cols = ["square", "solves", "fail", "p50", "p99", "max", "p50*", "p99*", "max*", "it p50", "it p99",
+            "it max", "rate", "motor", "tilt", "thrust", "rmse", "pid rmse"]
+    print(" ".join(f"{c:>10}" for c in cols))
+    for name in ("nominal", "aggressive"):
+        r = results[name]
+        raw, fast = r["solve_ms"], r["solve_ms_fastest_of_repeats"]
+        it, sh = r["iterations"], r["active_share"]
+        row = [name, r["solves"], r["failures"], raw["median"], raw["p99"], raw["max"], fast["median"],
+               fast["p99"], fast["max"], it["median"], it["p99"], it["max"], sh["rate"], sh["motor"],
+               sh["tilt"], sh["thrust"], r["tracking_rmse_m"], r["pid_inner_tracking_rmse_m"]]
+        print(" ".join(f"{v:>10.4g}" if isinstance(v, float) else f"{v:>10}" for v in row))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--horizons", type=int, nargs="+", default=[10, 20, 40])
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--mpc-att", action="store_true", help="only the attitude MPC's table")
     args = parser.parse_args()
-    results = run(args.horizons, args.seed)
-    print_table(results)
     OUT_PATH.parent.mkdir(parents=True, exist_ok=True)
-    OUT_PATH.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"wrote {OUT_PATH}")
+    if not args.mpc_att:
+        results = run(args.horizons, args.seed)
+        print_table(results)
+        OUT_PATH.write_text(json.dumps(results, indent=2) + "\n")
+        print(f"wrote {OUT_PATH}")
+    att = mpc_att_timings(args.seed)
+    print_att_table(att)
+    ATT_OUT_PATH.write_text(json.dumps(att, indent=2) + "\n")
+    print(f"wrote {ATT_OUT_PATH}")
 
 
 if __name__ == "__main__":

@@ -100,6 +100,13 @@ class Square:
         return ReferenceHorizon(time_us, REF_DT_S, pos, vel, acc, np.zeros(REF_ROWS))
 
 
+NOMINAL = Square()
+"""The 10 m square at 2 m/s (accelerations 2 m/s²), as the controller benchmark flies it."""
+
+AGGRESSIVE = Square(side_m=20.0, speed_mps=7.0, accel_mps2=6.0)
+"""A 20 m square at 7 m/s with 6 m/s² accelerations: the tilt limit and the body-rate bounds are reached."""
+
+
 @dataclass
 class FlightLog:
     """What one square flight produced."""
@@ -112,6 +119,12 @@ class FlightLog:
     pos_ned_m: list[np.ndarray] = field(default_factory=list)  # at 50 Hz
     ref_ned_m: list[np.ndarray] = field(default_factory=list)
     rates_max_rps: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @property
+    def tracking_rmse_m(self) -> float:
+        """RMS distance from the reference position (m), true position, at 50 Hz."""
+        err = np.array(self.pos_ned_m) - np.array(self.ref_ned_m)
+        return float(np.sqrt(np.mean(np.sum(err * err, axis=1))))
 
 
 def fly_square(
