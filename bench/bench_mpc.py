@@ -158,6 +158,8 @@ def mpc_att_timings(seed: int, repeats: int = ATT_REPEATS) -> dict:
     for name, square in (("nominal", NOMINAL), ("aggressive", AGGRESSIVE)):
         logs = [fly_square(square, seed, config) for _ in range(max(repeats, 1))]
         log = logs[0]
+        if any(lg.iterations != log.iterations for lg in logs[1:]):
+            raise RuntimeError("identical flights solved different problems: the MPC is not deterministic")
         fastest = np.min([lg.solve_times_s for lg in logs], axis=0)
         iters = np.asarray(log.iterations)
         pid = fly_square(square, seed, None)
