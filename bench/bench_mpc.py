@@ -8,7 +8,8 @@ the straight-leg cross-track RMSE. Writes ``bench/out/mpc.json``.
 
 The attitude MPC (``--controller mpc-att``'s inner loop, :mod:`bench.mpc_att_flight`) has its own
 table and ``bench/out/mpc_att.json``: solve times at 250 Hz and its horizon over the square and an
-aggressive square, flown on the SITL plant model; ``--mpc-att`` runs only that part.
+aggressive square, flown on the SITL plant model, without and with the vertical reference ("+z");
+``--mpc-att`` runs only that part.
 
     .venv/bin/python -m bench.bench_mpc [--horizons 10 20 40] [--seed 1] [--mpc-att]
 
@@ -35,6 +36,12 @@ from bench.mpc_att_flight import AGGRESSIVE, NOMINAL, fly_square, kinds_share
 OUT_PATH = Path(__file__).with_name("out") / "mpc.json"
 ATT_OUT_PATH = Path(__file__).with_name("out") / "mpc_att.json"
 ATT_REPEATS = 3
+ATT_FLIGHTS = (  # name, square, whether the MPC gets the reference horizon (its vertical reference)
+    ("nominal", NOMINAL, False),
+    ("aggressive", AGGRESSIVE, False),
+    ("nominal+z", NOMINAL, True),
+    ("aggr.+z", AGGRESSIVE, True),
+)
 NOISE = {"noise_pos_m": 0.02, "noise_vel_mps": 0.03}
 
 
@@ -155,8 +162,8 @@ def mpc_att_timings(seed: int, repeats: int = ATT_REPEATS) -> dict:
         "max_iter": config.max_iter,
         "repeats": repeats,
     }
-    for name, square in (("nominal", NOMINAL), ("aggressive", AGGRESSIVE)):
-        logs = [fly_square(square, seed, config) for _ in range(max(repeats, 1))]
+    for name, square, with_ref in ATT_FLIGHTS:
+        logs = [fly_square(square, seed, config, pass_reference=with_ref) for _ in range(max(repeats, 1))]
         log = logs[0]
         if any(lg.iterations != log.iterations for lg in logs[1:]):
             raise RuntimeError("identical flights solved different problems: the MPC is not deterministic")
@@ -177,6 +184,8 @@ def mpc_att_timings(seed: int, repeats: int = ATT_REPEATS) -> dict:
             "tracking_rmse_m": round(log.tracking_rmse_m, 4),
             "pid_inner_tracking_rmse_m": round(pid.tracking_rmse_m, 4),
             "rates_max_dps": [round(float(v), 1) for v in np.degrees(log.rates_max_rps)],
+            "height_rmse_m": round(log.height_rmse_m, 4),
+            "pid_inner_height_rmse_m": round(pid.height_rmse_m, 4),
         }
     return out
 
@@ -187,15 +196,16 @@ def print_att_table(results: dict) -> None:
         f"budget {results['max_iter']} iterations (solve ms: raw / fastest of {results['repeats']} flights)"
     )
     cols = ["square", "solves", "fail", "p50", "p99", "max", "p50*", "p99*", "max*", "it p50", "it p99",
-            "it max", "rate", "motor", "tilt", "thrust", "rmse", "pid rmse"]
+            "it max", "rate", "motor", "tilt", "thrust", "rmse", "pid rmse", "z rmse", "pid z"]
     print(" ".join(f"{c:>10}" for c in cols))
-    for name in ("nominal", "aggressive"):
+    for name, _, _ in ATT_FLIGHTS:
         r = results[name]
         raw, fast = r["solve_ms"], r["solve_ms_fastest_of_repeats"]
         it, sh = r["iterations"], r["active_share"]
         row = [name, r["solves"], r["failures"], raw["median"], raw["p99"], raw["max"], fast["median"],
                fast["p99"], fast["max"], it["median"], it["p99"], it["max"], sh["rate"], sh["motor"],
-               sh["tilt"], sh["thrust"], r["tracking_rmse_m"], r["pid_inner_tracking_rmse_m"]]
+               sh["tilt"], sh["thrust"], r["tracking_rmse_m"], r["pid_inner_tracking_rmse_m"],
+               r["height_rmse_m"], r["pid_inner_height_rmse_m"]]
         print(" ".join(f"{v:>10.4g}" if isinstance(v, float) else f"{v:>10}" for v in row))
 
 

@@ -126,6 +126,12 @@ class FlightLog:
         err = np.array(self.pos_ned_m) - np.array(self.ref_ned_m)
         return float(np.sqrt(np.mean(np.sum(err * err, axis=1))))
 
+    @property
+    def height_rmse_m(self) -> float:
+        """RMS height error (m), true position, at 50 Hz."""
+        err = np.array(self.pos_ned_m)[:, 2] - np.array(self.ref_ned_m)[:, 2]
+        return float(np.sqrt(np.mean(err * err)))
+
 
 def fly_square(
     square: Square, seed: int, mpc_config: AttitudeMpcConfig | None, *, pass_reference: bool = False

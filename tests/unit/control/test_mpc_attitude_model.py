@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -71,3 +72,11 @@ def test_the_terminal_weight_solves_the_riccati_equation_and_stabilises() -> Non
 def test_a_non_positive_step_is_refused() -> None:
     with pytest.raises(ValueError, match="prediction step"):
         AttitudeModel.build(AF, 0.0)
+
+
+def test_without_motor_lag_the_input_acts_at_once() -> None:
+    model = AttitudeModel.build(dataclasses.replace(AF, motor_time_constant_s=0.0), 0.01)
+    x = run(model, np.array([0.0, 0.0, 2.0, 0.0]), 10)  # pitch: 2 rad/s² for 0.1 s
+    assert x[state_index(2, 1)] == pytest.approx(0.2, rel=1e-12)
+    assert x[state_index(2, 0)] == pytest.approx(0.01, rel=1e-12)
+    assert x[state_index(2, 2)] == pytest.approx(2.0, rel=1e-12)  # the "achieved" input is the input
