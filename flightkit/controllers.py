@@ -28,6 +28,7 @@ CONTROLLERS: tuple[ControllerInfo, ...] = (
     ControllerInfo("pid", 0, "PID", "tab:orange", "PX4-style PID cascade"),
     ControllerInfo("mpc", 1, "MPC", "tab:blue", "linear position MPC on OSQP, PID fallback"),
     ControllerInfo("lqr", 2, "LQR", "tab:green", "MPC's problem unbounded, closed form, clipped"),
+    ControllerInfo("mpc-att", 3, "MPC-att", "tab:red", "PID position loop, attitude/altitude MPC on OSQP"),
 )
 """Every registered controller, in CTRL_TYPE order."""
 
