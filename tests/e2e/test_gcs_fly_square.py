@@ -53,9 +53,14 @@ TLOG_CONTENT = {
     "SERVO_OUTPUT_RAW": "motors",
     "MISSION_ITEM_REACHED": "mission events",
 }
-# issue #4 targets (issue #12 for the LQR): (estimate RMSE, estimate max, truth RMSE) of the cross-track
-# error on straight legs, m
-TRACKING_TARGETS_M = {"mpc": (0.08, 0.25, 0.20), "pid": (0.25, None, 0.35), "lqr": (0.08, None, 0.20)}
+# issue #4 targets (issue #12 for the LQR and mpc-att): (estimate RMSE, estimate max, truth RMSE) of the
+# cross-track error on straight legs, m
+TRACKING_TARGETS_M = {
+    "mpc": (0.08, 0.25, 0.20),
+    "pid": (0.25, None, 0.35),
+    "lqr": (0.08, None, 0.20),
+    "mpc-att": (0.08, None, 0.20),
+}
 RISE_TIME_MAX_S, OVERSHOOT_MAX_PCT = 3.0, 5.0
 
 

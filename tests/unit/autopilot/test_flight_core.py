@@ -122,3 +122,28 @@ def test_the_flying_controller_reads_its_own_reference_and_reports_its_diagnosti
     assert record.diagnostics_of("mpc").solver.solves == mpc.solver.solves
     assert record.diagnostics_of("pid").solver is None
     assert all(0.0 <= c <= 1.0 for c in record.motors) and record.torque_sp is not None
+
+
+def test_ctrl_type_switches_the_vehicle_level_into_and_out_of_the_attitude_mpc_in_flight(
+    aligned_core: FlightCore,
+) -> None:
+    # GIVEN the PID flying a takeoff
+    core = aligned_core
+    core.apply_parameters(_defaults() | {"CTRL_TYPE": 0}, "CTRL_TYPE")
+    assert core.commander.arm().accepted and core.commander.takeoff(5.0).accepted
+    _run_at_rest(core, 2500 * FRAME_US, 250)
+    assert core.record.diagnostics_of("mpc-att").solver.solves == 0
+    # WHEN CTRL_TYPE selects mpc-att THEN its MPC solves every 250 Hz frame, without falling back, and
+    # the command carries the body rates it plans
+    core.apply_parameters(_defaults() | {"CTRL_TYPE": 3}, "CTRL_TYPE")
+    _run_at_rest(core, 2750 * FRAME_US, 50)
+    record = core.record
+    att = record.diagnostics_of("mpc-att")
+    assert record.controller == "mpc-att" and att.solver is not None
+    assert att.solver.solves == 50 and (att.fallbacks, att.fallback_active) == (0, False)
+    assert record.torque_sp is not None and record.torque_sp.rates_frd_rps is not None
+    # WHEN CTRL_TYPE selects the PID again THEN the PID inner loop flies, and the MPC no longer solves
+    core.apply_parameters(_defaults() | {"CTRL_TYPE": 0}, "CTRL_TYPE")
+    motors = _run_at_rest(core, 2800 * FRAME_US, 25)
+    assert core.record.controller == "pid" and core.record.diagnostics_of("mpc-att").solver.solves == 50
+    assert all(0.0 <= c <= 1.0 for m in motors for c in m)
