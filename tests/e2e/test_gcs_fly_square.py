@@ -40,9 +40,9 @@ from tests.protocol.services.harness import GroundStation, square_fence, square_
 
 FENCE = MissionType.FENCE
 
-pytestmark = [pytest.mark.e2e, pytest.mark.timeout(300)]
 SIDE_M, ALT_M, SPEED_MPS = 10.0, 5.0, 2.0
 FLIGHT_TIMEOUT_S = 120
+pytestmark = [pytest.mark.e2e, pytest.mark.timeout(60 + FLIGHT_TIMEOUT_S * len(controller_names()))]
 LOG_FILES = ("telemetry.tlog", "telemetry.csv", "summary.json", *FIGURES)  # shared/CONTRACT.md "Logs"
 TLOG_CONTENT = {
     "HEARTBEAT": "vehicle state",
