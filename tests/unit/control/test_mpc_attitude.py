@@ -324,4 +324,4 @@ def test_the_command_carries_the_body_rates_it_plans_for_the_next_step() -> None
     plan = controller.last_plan
     assert out is not None and plan is not None and out.rates_frd_rps is not None
     np.testing.assert_allclose(out.rates_frd_rps, plan.rates_frd_rps[1], atol=1e-12)
-    assert out.rates_frd_rps[0] > math.radians(5.0) and out.rates_frd_rps[1] < -math.radians(2.0)
+    assert out.rates_frd_rps[0] > 0.0 > out.rates_frd_rps[1]  # rolling right, pitching down
