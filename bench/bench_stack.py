@@ -51,9 +51,10 @@ from typing import Any
 from flightkit.addresses import LinkAddress, parse_link
 from flightkit.controllers import COMPARISON, DEFAULT_CONTROLLER, controller_names
 from flightkit.transport import MavlinkUdp, mavlink
+from launcher.cpus import cpu_split
 from launcher.ports import free_udp_ports
 from launcher.process import Component
-from launcher.stack import READY_TIMEOUT_S, Stack, cpu_split
+from launcher.stack import READY_TIMEOUT_S, Stack
 
 OUT_PATH = Path(__file__).resolve().parent / "out" / "stack.json"
 TARGET_RTF = 10.0
