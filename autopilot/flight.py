@@ -30,7 +30,9 @@ import logging
 from collections.abc import Callable, Mapping
 from typing import NamedTuple
 
-from autopilot.control.inner_loop import Motors
+import numpy as np
+
+from autopilot.control.inner_loop import TOUCHDOWN_RATE_MAX_DPS, Motors
 from autopilot.control.interface import ControllerDiagnostics
 from autopilot.control.pid_position import POSITION_RATE_HZ
 from autopilot.control.registry import CONTROL_CONFIGS, FlightController, build_controllers, build_inner_loop
@@ -73,6 +75,8 @@ _NAVIGATION_PARAMS = {spec.name for cls in (NavigationConfig, LandDetectorConfig
 _SAFETY_PARAMS = {spec.name for cls in SAFETY_CONFIG_CLASSES for spec in specs_of(cls)}
 
 _MOTORS_OFF: Motors = (0.0, 0.0, 0.0, 0.0)
+_TOUCHDOWN_RATES_RPS = np.radians(np.full(3, TOUCHDOWN_RATE_MAX_DPS))
+_TOUCHDOWN_RATES_RPS.flags.writeable = False
 
 
 class _FrameEnd(NamedTuple):
@@ -273,9 +277,15 @@ class FlightCore:
         self._reference = ref = commander.reference(t_us, shape.dt_s, shape.n)
         if flying:
             setpoint = controller.position.update(state, ref)
-            if commander.touchdown:  # as PX4 with ground contact: on the ground, no horizontal thrust
+            # the reference goes on to the vehicle level (the altitude reference of mpc-att's MPC)
+            changes: dict[str, object] = {"reference": ref}
+            if commander.touchdown:  # as PX4 with ground contact: level, no horizontal thrust; turn slowly;
+                # the ground holds the height: the vehicle level follows the thrust setpoint
                 yaw_rad = euler_from_quat(setpoint.quat_wxyz)[2]
-                setpoint = dataclasses.replace(setpoint, quat_wxyz=quat_from_euler(0.0, 0.0, yaw_rad))
+                changes["quat_wxyz"] = quat_from_euler(0.0, 0.0, yaw_rad)
+                changes["rate_max_frd_rps"] = _TOUCHDOWN_RATES_RPS
+                changes["reference"] = None
+            setpoint = dataclasses.replace(setpoint, **changes)
             self._attitude_sp = setpoint
             self._thrust_frac = setpoint.thrust_n / self._airframe.max_thrust_n
             self._refresh_diagnostics()

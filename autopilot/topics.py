@@ -117,6 +117,12 @@ class AttitudeThrustSetpoint:
     quat_wxyz: np.ndarray  # desired attitude, body FRD → NED
     thrust_n: float  # collective thrust along body -z (N), >= 0
     acc_cmd_ned_mps2: np.ndarray = field(default_factory=_zeros3)  # the acceleration it came from
+    reference: ReferenceHorizon | None = None
+    """The reference horizon the position controller tracked in this step: its vertical rows are the
+    altitude reference of a vehicle level that closes the altitude loop itself (``mpc-att``)."""
+    rate_max_frd_rps: np.ndarray | None = None
+    """A tighter bound on the body rates (FRD, rad/s, per axis) for the vehicle level, e.g. from
+    touchdown until disarm; None: its own ``MC_*RATE_MAX``."""
 
 
 @dataclass

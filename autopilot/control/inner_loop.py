@@ -5,14 +5,14 @@ runs a vehicle-level controller (the cascade unless another is given) and the co
 (the inverse of eq 10) that turns its thrust and torques into four motor commands. The cascade is
 always there: it flies when no other vehicle-level controller is chosen, it is the fallback of any
 that is, and the allocator's saturation (anti-windup) and the ground contact (no integration) reach
-its rate PID whoever flies. With ground contact the cascade also limits its body-rate setpoint to
-:data:`TOUCHDOWN_RATE_MAX_DPS`.
+its rate PID whoever flies. A setpoint's ``rate_max_frd_rps`` (the flight core sets
+:data:`TOUCHDOWN_RATE_MAX_DPS` from touchdown until disarm) bounds the cascade's body-rate setpoint,
+and whatever body rates another vehicle-level controller commands or plans.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,9 +27,8 @@ Motors = tuple[float, float, float, float]
 """Normalised motor commands 0…1, motors 1–4 (front, right, back, left)."""
 
 TOUCHDOWN_RATE_MAX_DPS = 30.0
-"""The largest body-rate setpoint (deg/s, per axis) with ground contact: a vehicle standing on the
-ground that is told to turn fast tips over."""
-_TOUCHDOWN_RATE_MAX_RPS = math.radians(TOUCHDOWN_RATE_MAX_DPS)
+"""The largest body rate (deg/s, per axis) a controller may command with ground contact: a vehicle
+standing on the ground that is told to turn fast tips over."""
 
 
 class AttitudeRateCascade:
@@ -39,14 +38,14 @@ class AttitudeRateCascade:
         self.attitude = attitude
         self.rate = rate
         self.ground_contact = False
-        """Input: the vehicle touches the ground, so the rate integrators hold and the body-rate
-        setpoint is limited to :data:`TOUCHDOWN_RATE_MAX_DPS` (set before each update)."""
+        """Input: the vehicle touches the ground, so the rate integrators hold (set before each update)."""
 
     def update(self, state: EstimatedState, setpoint: AttitudeThrustSetpoint) -> TorqueThrustSetpoint:
-        """One 250 Hz step; the output carries the rate setpoint it is for."""
+        """One 250 Hz step; the output carries the rate setpoint it is for, within the setpoint's
+        ``rate_max_frd_rps`` if it has one."""
         rate_sp = self.attitude.update(state, setpoint)
-        if self.ground_contact:
-            limit = _TOUCHDOWN_RATE_MAX_RPS
+        limit = setpoint.rate_max_frd_rps
+        if limit is not None:
             rates = np.minimum(np.maximum(rate_sp.rates_frd_rps, -limit), limit)
             rate_sp = dataclasses.replace(rate_sp, rates_frd_rps=rates)
         torque = self.rate.update(state, rate_sp, integrate=not self.ground_contact)
@@ -82,7 +81,7 @@ class InnerLoop:
         vehicle: VehicleController | None = None,
     ) -> InnerLoopOutput:
         """One 250 Hz step of ``vehicle`` (the cascade if None); ``ground_contact`` holds the cascade's
-        integrators and limits its body rates."""
+        integrators."""
         cascade = self.cascade
         cascade.ground_contact = ground_contact
         torque_sp = (vehicle or cascade).update(state, setpoint)

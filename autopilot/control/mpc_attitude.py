@@ -7,10 +7,11 @@ lagged wrench components; inputs u1..u4 of eq 10) and returns the first input as
 
     min  Σ_{k=1}^{N−1} x_kᵀ Q x_k + x_Nᵀ P_N x_N + Σ_{k=0}^{N−1} u_kᵀ R u_k + w_soft ‖s‖²
     s.t. x_0 = x̂,  x_{k+1} = A x_k + B u_k                        (deviations from the trim)
-         |p_k|, |q_k|, |r_k| ≤ MC_*RATE_MAX + s_rate                k = 1..N    "rate"
-         |φ_k|, |θ_k| ≤ MPC_TILTMAX_AIR + 1° + s_tilt               k = 1..N    "tilt"
+         |p_k|, |q_k|, |r_k| ≤ MC_*RATE_MAX + s_rate                k = 2..N    "rate"
+         |φ_k|, |θ_k| ≤ MPC_TILTMAX_AIR + 1° + s_tilt               k = 2..N    "tilt"
          MOT_CMD_MIN² ≤ ω_i²/ω_max² ≤ MOT_CMD_MAX², motors 1..4     k = 0..N−1  "motor"
          MPC_THR_MIN ≤ T / T_max ≤ MPC_THR_MAX                      k = 0..N−1  "thrust"
+                                      (a side the motor rows imply is left out)
 
 Q and R are diagonal weights per second (times the prediction step); P_N is the discrete Riccati
 solution, the infinite-horizon terminal cost. The QP's inputs are the four motor shares ω_i²/ω_max²
@@ -18,7 +19,7 @@ solution, the infinite-horizon terminal cost. The QP's inputs are the four motor
 variable is scaled to O(1). Rate and tilt bounds are soft: one slack per axis, shared by the
 horizon, with a quadratic penalty 1000 times the largest stage weight, so the QP stays feasible when
 the vehicle is already beyond a bound (a disturbance, a take-over) and a bound gives way by about
-1.5 % of itself in the steepest steps (tests: a ±35° roll step). Motors and thrust are hard.
+2.5 % of itself in the steepest steps (tests: a ±35° roll step). Motors and thrust are hard.
 
 **Trim and references.** The model runs in deviation from the trim: the setpoint's collective thrust,
 and the torque ``ω × Jω`` at the measured rates (the gyroscopic term, as the rate PID adds it). The
@@ -29,22 +30,31 @@ rows bound roll and pitch linearised about the setpoint's (ZYX Euler) roll and p
 there) is not itself on the bound, which would leave the QP degenerate and ADMM slow. The position
 loop already keeps the setpoint within the limit; the rows keep the plan from overshooting it.
 
-The vertical channel has two modes. Without a reference horizon (the default) it follows the
+The vertical channel has two modes. Without a reference horizon in the setpoint it follows the
 commanded collective thrust's implied vertical acceleration: z, w are weighted as deviations from the
 path ``z + w t + a_sp t²/2`` that the setpoint's thrust flies without motor lag
 (``a_sp = g − T_sp (R(q_sp) e_z)_z / m``), so the MPC leads the motor lag, and when the motor bounds
-make it cut thrust for the torques it plans to win the lost height back. With ``ref`` (the position
-loop's :class:`ReferenceHorizon`) z and w are weighted against its vertical position and velocity at
-the prediction times: the MPC then also closes the altitude loop itself (the paper's altitude MPC),
-on top of what the thrust setpoint does.
+make it cut thrust for the torques it plans to win the lost height back. With the setpoint's
+``reference`` (the :class:`ReferenceHorizon` the position loop tracked; the flight core passes it on)
+z and w are weighted against its vertical position and velocity at the prediction times: the MPC then
+also closes the altitude loop itself (the paper's altitude MPC), on top of what the thrust setpoint
+does.
+
+**Rate bounds.** ``MC_*RATE_MAX``, or the setpoint's ``rate_max_frd_rps`` where tighter (the flight
+core's touchdown limit); the command's ``rates_frd_rps`` are the planned rates of the next step.
 
 **Lag state.** The achieved thrust and torques are not measured: they are propagated through the motor
 lag from the commands applied between calls; the caller says which command it flew each step
 (``applied``: the MPC's own, or its fallback's).
 
-**Warm start and budget.** Each solve starts from the LQR solution of the same weights from the
-current state (primal and dual: two fixed linear maps of x̂), which is the QP's optimum whenever no
-bound is active, so such a solve ends at the first termination check. OSQP stops after
+**Warm start and budget.** A solve starts from the optimum of the QP without its inequality rows
+(primal and dual: two fixed linear maps of x̂ and the vertical reference's linear cost; without a
+reference, the LQR solution of the same weights), which is the QP's optimum whenever no bound is
+active, so such a solve ends at the first termination check. After a solve with a bound active it
+starts from that solution instead (OSQP's own warm start): bounds that bind tend to bind for a while,
+and their multipliers are then already there (in a held full-thrust climb 15 iterations instead of
+80-160; in the ±35° roll step 2550 iterations in all instead of 4590, the bound then giving way by
+2.3 % instead of 1.3 %, the solver's tolerance). OSQP stops after
 ``AMPC_MAX_ITER`` iterations, never on wall time, so one seed stays one flight. A solve not
 ``solved`` within that budget, or non-finite input, is a *failure*: ``update`` returns None and the
 caller flies its fallback (attitude P + rate PID) for that step. The controller is a
@@ -57,17 +67,19 @@ from __future__ import annotations
 import enum
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
+import scipy.sparse.linalg
 
 from autopilot.control.allocation import AllocationConfig
 from autopilot.control.attitude import AttitudeConfig
-from autopilot.control.interface import SolverStats
+from autopilot.control.interface import ReferenceShape, SolverStats
 from autopilot.control.mpc_attitude_model import INPUTS, STATES, AttitudeModel, state_index, terminal_weight
+from autopilot.control.pid_position import POSITION_RATE_HZ
 from autopilot.control.thrust_vector import ThrustVectorConfig
 from autopilot.paramspec import config_from_values, param
 from autopilot.topics import AttitudeThrustSetpoint, EstimatedState, ReferenceHorizon, TorqueThrustSetpoint
@@ -101,6 +113,14 @@ _LAG_FRESH_US = 20_000
 
 _GAP_MAX_US = 100_000
 """A longer gap between calls (µs) restarts the lag estimate from the last command."""
+
+_FIRST_BOUNDED_STEP = 2
+"""The first predicted state with rate and tilt rows. x_1 is set by the estimate and the torques already
+achieved (the motor lag): the first input moves its rates by at most its angular acceleration times
+1.4 ms (8 ms steps, 20 ms lag), about 6 deg/s. A bound on x_1 is a bound on the measurement: after an
+impulse the vehicle did not cause (the ground's at touchdown: one 4 ms gyro frame of 228 deg/s) its
+slack is forced, and ADMM needed 220 iterations for what is solved in 20 without it. In undisturbed
+flight nothing is lost: this solve's x_1 was the previous solve's x_2, which was bounded."""
 
 _RATE_STATES = [state_index(ch, 1) for ch in (1, 2, 3)]
 _TILT_STATES = [state_index(ch, 0) for ch in (1, 2)]
@@ -206,6 +226,11 @@ class AttitudeMpcController:
         self._share_min = allocation.cmd_min**2
         self._share_max = allocation.cmd_max**2
         self._idle_u = self._share_to_u @ np.full(4, self._share_min)
+        # A thrust bound the motor bounds already imply (MPC_THR_MAX 1 is every motor at full speed) is
+        # left out: with both at their bound at once the QP is degenerate and ADMM slow.
+        full_u = self._share_to_u @ np.full(4, self._share_max)
+        self._thrust_lo = self._f_min if self._f_min > self._idle_u[0] * (1.0 + 1e-9) else -math.inf
+        self._thrust_hi = self._f_max if self._f_max < full_u[0] * (1.0 - 1e-9) else math.inf
         self._setup_qp()
 
         self._solves = 0
@@ -254,6 +279,7 @@ class AttitudeMpcController:
         self._terminal_s = p_n = terminal_weight(a_s, b_s, self._q_s, r_s)
 
         self._nxv = nx * (n + 1)  # state variables x̃_0..x̃_N
+        self._bounded_steps = n + 1 - _FIRST_BOUNDED_STEP  # steps with rate and tilt rows
         self._u0 = self._nxv  # index of ṽ_0
         self._slack0 = self._nxv + nu * n
         n_slack = len(_RATE_STATES) + len(_TILT_STATES)
@@ -275,17 +301,17 @@ class AttitudeMpcController:
         eq = sp.hstack([ax, bu, sp.csc_matrix((self._nxv, n_slack))])
 
         def soft_rows(part_indices: list[int], slack_first: int) -> sp.csc_matrix:
-            """Rows (k, index, upper/lower) on x̃_1..x̃_N at ``part_indices``, one slack per index."""
+            """Rows (k, index, upper/lower) on x̃_2..x̃_N at ``part_indices``, one slack per index."""
             rows, cols, vals = [], [], []
             m = len(part_indices)
-            for k in range(1, n + 1):
+            for k in range(_FIRST_BOUNDED_STEP, n + 1):
                 for j, idx in enumerate(part_indices):
-                    r_up = 2 * (m * (k - 1) + j)
+                    r_up = 2 * (m * (k - _FIRST_BOUNDED_STEP) + j)
                     for r, s_sign in ((r_up, -1.0), (r_up + 1, 1.0)):
                         rows += [r, r]
                         cols += [nx * k + idx, self._slack0 + slack_first + j]
                         vals += [1.0, s_sign]
-            return sp.csc_matrix((vals, (rows, cols)), shape=(2 * m * n, nv))
+            return sp.csc_matrix((vals, (rows, cols)), shape=(2 * m * self._bounded_steps, nv))
 
         def input_rows(per_step: np.ndarray) -> sp.csc_matrix:
             """``per_step @ ṽ_k`` for k = 0..N-1."""
@@ -320,9 +346,14 @@ class AttitudeMpcController:
         self._l[self._rows["slack"]] = 0.0
         self._set_rate_bounds(self.rate_max_rps)
         # Views of the tilt rows' bounds, (N, roll/pitch, upper/lower row).
-        self._tilt_u = self._u[self._rows["tilt"]].reshape(n, 2, 2)
-        self._tilt_l = self._l[self._rows["tilt"]].reshape(n, 2, 2)
-        self._setup_warm_start(a_s, b_s, r_s, nv, m_rows)
+        self._tilt_u = self._u[self._rows["tilt"]].reshape(self._bounded_steps, 2, 2)
+        self._tilt_l = self._l[self._rows["tilt"]].reshape(self._bounded_steps, 2, 2)
+        # Prediction times, and the indices of the vertical states and of their linear cost.
+        self._t_pred_s = np.arange(n + 1) * cfg.dt_s
+        self._iz = nx * np.arange(n + 1) + state_index(0, 0)
+        self._iw = nx * np.arange(n + 1) + state_index(0, 1)
+        self._q_vertical = np.concatenate([self._iz[1:n], self._iw[1:n], nx * n + np.arange(3)])
+        self._setup_warm_start(p_mat, eq, m_rows)
         self._solver = osqp.OSQP()
         self._solver.setup(
             p_mat,
@@ -341,38 +372,42 @@ class AttitudeMpcController:
             check_termination=5,
             adaptive_rho_interval=25,  # iteration-based, never time-based: deterministic
         )
-        # Prediction times and the vertical indices used each step.
-        self._t_pred_s = np.arange(n + 1) * cfg.dt_s
-        self._iz = nx * np.arange(n + 1) + state_index(0, 0)
-        self._iw = nx * np.arange(n + 1) + state_index(0, 1)
 
-    def _setup_warm_start(self, a_s: np.ndarray, b_s: np.ndarray, r_s: np.ndarray, nv: int, m: int) -> None:
-        """The LQR's primal and dual solution as linear maps of the scaled initial state.
+    def _setup_warm_start(self, p_mat: sp.csc_matrix, eq: sp.csc_matrix, m: int) -> None:
+        """The QP's optimum without its inequality rows, primal and dual, as linear maps of what changes
+        between solves: the scaled initial state and the vertical linear cost (the entries
+        :attr:`_q_vertical` names). One sparse LU of the equality-constrained KKT system
+        ``[P Aᵀ; A 0] [x; y] = [−q; b]`` (OSQP's sign convention), solved once per column.
 
-        With P_N the Riccati solution, the LQR is optimal for the finite horizon too: states
-        ``x_k = A_clᵏ x_0``, inputs ``−K x_k``; multipliers ``−P x_{k+1}`` on the dynamics rows,
-        ``−Aᵀ P x_1`` on the initial-state rows, zero on every inequality (OSQP's sign convention).
+        Without a vertical reference this is the LQR's solution (P_N is the Riccati solution, so the
+        finite horizon has the infinite one's optimum: inputs ``−K x_k``); with one, the LQR plus the
+        reference's feed-forward. Multipliers of every inequality row are zero.
         """
-        n, nx, nu = self.n, STATES, INPUTS
-        p_n = self._terminal_s
-        k_lqr = np.linalg.solve(r_s + b_s.T @ p_n @ b_s, b_s.T @ p_n @ a_s)
-        a_cl = a_s - b_s @ k_lqr
-        powers = [np.eye(nx)]
-        for _ in range(n):
-            powers.append(a_cl @ powers[-1])
-        self._warm_x = np.zeros((nv, nx))
-        self._warm_y = np.zeros((m, nx))
-        for k in range(n + 1):
-            self._warm_x[nx * k : nx * (k + 1)] = powers[k]
-            if k > 0:
-                self._warm_y[nx * k : nx * (k + 1)] = -p_n @ powers[k]
-        self._warm_y[:nx] = -a_s.T @ p_n @ powers[1]
-        for k in range(n):
-            self._warm_x[self._u0 + nu * k : self._u0 + nu * (k + 1)] = -k_lqr @ powers[k]
+        nx, nv, n_eq = STATES, p_mat.shape[0], eq.shape[0]
+        kkt = sp.bmat([[p_mat, eq.T], [eq, None]], format="csc")
+        columns = len(self._q_vertical)
+        rhs = np.zeros((nv + n_eq, nx + columns))
+        rhs[nv + np.arange(nx), np.arange(nx)] = 1.0  # the initial-state rows: x̃_0 = x̂
+        rhs[self._q_vertical, nx + np.arange(columns)] = -1.0
+        solution = scipy.sparse.linalg.splu(kkt).solve(rhs)
+        self._warm_x = solution[:nv]
+        self._warm_y = np.zeros((m, nx + columns))
+        self._warm_y[self._rows["eq"]] = solution[nv:]
+
+    def _rate_bound_of(self, limit_frd_rps: np.ndarray | None) -> np.ndarray | None:
+        """The planned rates' bound (rad/s) under a setpoint's limit: ``MC_*RATE_MAX`` where it is not
+        tighter; None if the limit is not three finite numbers."""
+        if limit_frd_rps is None:
+            return self.rate_max_rps
+        lim = np.abs(np.asarray(limit_frd_rps, dtype=float))
+        if lim.shape != (3,) or not np.isfinite(lim).all():
+            return None
+        return np.minimum(lim, self.rate_max_rps)
 
     def _set_rate_bounds(self, rate_max_rps: np.ndarray) -> None:
+        self._rate_bound_rps = rate_max_rps
         rows = self._rows["rate"]
-        lim = np.tile(np.asarray(rate_max_rps, dtype=float) / self._dx[_RATE_STATES], self.n)
+        lim = np.tile(np.asarray(rate_max_rps, dtype=float) / self._dx[_RATE_STATES], self._bounded_steps)
         self._u[rows][0::2] = lim
         self._l[rows][1::2] = -lim
 
@@ -384,6 +419,7 @@ class AttitudeMpcController:
         applied since then; otherwise the motors are taken to have reached ``last``. ``None`` (or a
         non-finite ``last``) starts from idle motors, as before takeoff.
         """
+        self._continue_last = False
         applied = None if last is None else self._input_of(last)
         if applied is None:
             self._achieved = self._idle_u.copy()
@@ -415,31 +451,24 @@ class AttitudeMpcController:
             kind_names(self._last_active),
         )
 
-    def limit_rates(self, rate_max_frd_rps: Sequence[float] | None) -> None:
-        """Bound the planned body rates (rad/s; roll, pitch, yaw) tighter, e.g. from touchdown to
-        disarm; ``None`` restores ``MC_*RATE_MAX``. Values above those limits are cut to them."""
-        if rate_max_frd_rps is None:
-            self._set_rate_bounds(self.rate_max_rps)
-            return
-        lim = np.abs(np.asarray(rate_max_frd_rps, dtype=float))
-        if lim.shape != (3,) or not np.isfinite(lim).all():
-            raise ValueError(f"rate limits must be three finite numbers (rad/s), got {rate_max_frd_rps!r}")
-        self._set_rate_bounds(np.minimum(lim, self.rate_max_rps))
-
-    def update(
-        self, state: EstimatedState, setpoint: AttitudeThrustSetpoint, ref: ReferenceHorizon | None = None
-    ) -> TorqueThrustSetpoint | None:
+    def update(self, state: EstimatedState, setpoint: AttitudeThrustSetpoint) -> TorqueThrustSetpoint | None:
         """One control step at ``state.time_us``; None if it failed (non-finite input, not solved within
-        the iteration budget). See the module text for ``ref``."""
+        the iteration budget). The setpoint's ``reference`` is the vertical reference (module text),
+        its ``rate_max_frd_rps`` a tighter bound on the planned rates."""
         self._advance_lag(state.time_us)
         self._last_update_us = state.time_us
         q = _unit(state.quat_wxyz)
         qd = _unit(setpoint.quat_wxyz)
         rates = np.asarray(state.rates_frd_rps, dtype=float)
         thrust_sp_n = float(setpoint.thrust_n)
-        if q is None or qd is None or not np.isfinite(rates).all() or not math.isfinite(thrust_sp_n):
+        rate_max = self._rate_bound_of(setpoint.rate_max_frd_rps)
+        if q is None or qd is None or rate_max is None or not np.isfinite(rates).all() or not math.isfinite(
+            thrust_sp_n
+        ):
             return self._failed("non-finite input")
         thrust_sp_n = max(thrust_sp_n, 0.0)
+        if not np.array_equal(rate_max, self._rate_bound_rps):
+            self._set_rate_bounds(rate_max)
 
         f_sp = min(max(thrust_sp_n / self.airframe.mass_kg, self._f_min), self._f_max)
         e = _rotation_vector(quat_multiply(quat_conjugate(q), qd))  # attitude error, body FRD (rad)
@@ -464,18 +493,20 @@ class AttitudeMpcController:
         self._l[mrows] = np.tile((self._share_min - trim_s) / self._ds, self.n)
         self._u[mrows] = np.tile((self._share_max - trim_s) / self._ds, self.n)
         trows = self._rows["thrust"]
-        self._l[trows] = (self._f_min - f_sp) / self._thrust_row_scale
-        self._u[trows] = (self._f_max - f_sp) / self._thrust_row_scale
-        self._vertical_cost(state, qd, f_sp, ref)
+        self._l[trows] = (self._thrust_lo - f_sp) / self._thrust_row_scale
+        self._u[trows] = (self._thrust_hi - f_sp) / self._thrust_row_scale
+        self._vertical_cost(state, qd, f_sp, setpoint.reference)
 
         t0 = time.perf_counter()
         solver = self._solver
         solver.update(q=self._q, l=self._l, u=self._u)
-        solver.warm_start(x=self._warm_x @ x0, y=self._warm_y @ x0)
+        if not self._continue_last:  # else OSQP starts from its last solution (see the module text)
+            given = np.concatenate((x0, self._q[self._q_vertical]))
+            solver.warm_start(x=self._warm_x @ given, y=self._warm_y @ given)
         res = solver.solve(raise_error=False)
+        info = res.info
         self._last_solve_time_s = time.perf_counter() - t0
         self._solves += 1
-        info = res.info
         self._last_iterations = int(info.iter)
         x = res.x
         finite = x is not None and bool(np.isfinite(x).all())
@@ -484,10 +515,19 @@ class AttitudeMpcController:
         self._last_status = str(info.status)
         self._plan = (x.copy(), e, trim_s)  # the solver reuses its buffers
         self._last_active = self._active_kinds(res.y)
+        self._continue_last = self._last_active != ConstraintKind.NONE
         shares = trim_s + self._ds * x[self._u0 : self._u0 + INPUTS]
         wrench = self.model.wrench_per_share @ shares
         rates = x[STATES + np.array(_RATE_STATES)] * self._dx[_RATE_STATES]  # planned at the next step
         return TorqueThrustSetpoint(state.time_us, wrench[1:].copy(), float(wrench[0]), rates)
+
+    @property
+    def reference_shape(self) -> ReferenceShape:
+        """The reference horizon it reads (from the position loop, through the setpoint): a row every
+        position step, past its prediction horizon by one step (it solves up to a step after the
+        reference was sampled)."""
+        dt_s = 1.0 / POSITION_RATE_HZ
+        return ReferenceShape(dt_s, math.ceil(self.n * self.config.dt_s / dt_s - 1e-9) + 1)
 
     @property
     def last_plan(self) -> AttitudeMpcPlan | None:
@@ -558,6 +598,7 @@ class AttitudeMpcController:
         self._failures += 1
         self._last_status = status
         self._last_active = ConstraintKind.NONE
+        self._continue_last = False
 
     def _input_of(self, command: TorqueThrustSetpoint) -> np.ndarray | None:
         """``command`` as the model's inputs u1..u4 (m/s², rad/s²); None if not finite."""

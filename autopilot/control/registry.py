@@ -124,13 +124,14 @@ def _preview(solver_class: type[PreviewController]) -> Build:
 
 
 def _build_mpc_att(values: Values, airframe: Airframe, cascade: AttitudeRateCascade) -> ControllerParts:
-    """The PID position loop; the attitude MPC as vehicle level, the PID inner loop its fallback."""
+    """The PID position loop; the attitude MPC as vehicle level, the PID inner loop its fallback; the
+    reference as long as the MPC's horizon (the PID reads its row 0)."""
     pid = _pid_position(values, airframe)
     mpc = AttitudeMpcController(
         AttitudeMpcConfig.from_values(values), airframe, config_from_values(AllocationConfig, values)
     )
     vehicle = Fallback(mpc, cascade)
-    return ControllerParts(pid, vehicle, pid.reference_shape, solver=vehicle)
+    return ControllerParts(pid, vehicle, mpc.reference_shape, solver=vehicle)
 
 
 BUILDS: Mapping[str, ControllerBuild] = {
