@@ -6,7 +6,9 @@ LOCAL_POSITION_NED + ATTITUDE and the reference from POSITION_TARGET_LOCAL_NED, 
 home (HOME_POSITION's x/y/z in the vehicle's local frame; NaN before the first HOME_POSITION), so that
 "5 m up" reads the same in all three. ``home_error_*``: HOME_POSITION (its latitude, longitude and
 altitude) minus the true takeoff point, NED; an estimate minus the truth in the vehicle's own frame is
-``est − truth + home_error``. The
+``est − truth + home_error``. ``path_origin_*``: where the home the mission's items were placed around
+lies around home (horizontal, m; 0 until told, see :meth:`TelemetryCsv.set_path_origin`): home moves at
+arming, the uploaded path does not, so the estimate's distance from the path is measured from there. The
 controller output from ATTITUDE_TARGET, the motors from SERVO_OUTPUT_RAW, armed / mode / mission
 item / landed state / flight phase from HEARTBEAT, MISSION_CURRENT and EXTENDED_SYS_STATE, and the MPC's
 solve failures and fallbacks (totals since the autopilot started) from NAMED_VALUE_INT ``MPC_FAIL`` and
@@ -52,6 +54,8 @@ STATE_COLUMNS = (
 TEXT_COLUMNS = ("landed_state", "mode", "phase")
 HOME_ERROR_COLUMNS = tuple(f"home_error_{a}_m" for a in AXES)
 """HOME_POSITION minus the true takeoff point, NED (m)."""
+PATH_ORIGIN_COLUMNS = ("path_origin_n_m", "path_origin_e_m")
+"""The mission's home (the one its items were placed around) minus HOME_POSITION, north and east (m)."""
 NAMED_COUNTER_COLUMNS = {"MPC_FAIL": "mpc_solve_failures", "MPC_FALLBK": "mpc_fallbacks"}
 """NAMED_VALUE_INT name -> the column holding its latest value."""
 SAMPLE_TIME_COLUMNS = ("truth_time_s", "est_pos_time_s", "est_att_time_s", "ref_time_s")
@@ -70,6 +74,7 @@ COLUMNS = (
     "sp_r_radps",
     "sp_thrust_norm",
     *HOME_ERROR_COLUMNS,
+    *PATH_ORIGIN_COLUMNS,
     *(f"motor{i}_pwm_us" for i in range(1, 5)),
     "armed",
     "mission_seq",
@@ -96,7 +101,9 @@ class TelemetryCsv:
         self._period_us = round(1e6 / rate_hz)
         self._values: dict[str, object] = dict.fromkeys(COLUMNS, _NAN)
         self._values.update(armed=0, mission_seq=-1, landed_state="", mode="", phase="ground")
+        self._values.update(dict.fromkeys(PATH_ORIGIN_COLUMNS, 0.0))
         self._home: Home | None = None
+        self._mission_home: Home | None = None
         self._takeoff: GeodeticPoint | None = None  # the true takeoff point
         self._truth: GeodeticPoint | None = None  # the newest true position
         self._sysid: int | None = None
@@ -131,6 +138,11 @@ class TelemetryCsv:
         if self._sysid is not None and msg.get_srcSystem() != self._sysid:
             return
         handler(msg)
+
+    def set_path_origin(self, mission_home: Home) -> None:
+        """The home (HOME_POSITION, with its local x/y) the mission's items were placed around."""
+        self._mission_home = mission_home
+        self._update_path_origin()
 
     def close(self) -> None:
         """Flush and close."""
@@ -236,6 +248,14 @@ class TelemetryCsv:
     def _on_home(self, msg: mavlink.MAVLink_message) -> None:
         self._home = home_from_message(msg)
         self._update_home_error()
+        self._update_path_origin()
+
+    def _update_path_origin(self) -> None:
+        home, mission_home = self._home, self._mission_home
+        if home is None or mission_home is None:
+            return
+        self._values["path_origin_n_m"] = mission_home.north_m - home.north_m
+        self._values["path_origin_e_m"] = mission_home.east_m - home.east_m
 
     def _set_takeoff(self, point: GeodeticPoint) -> None:
         self._takeoff = point

@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -197,14 +198,21 @@ async def _follow(
 
 
 async def fly(
-    vehicle: Vehicle, opts: SquareOptions, monitor: FlightMonitor, progress: Progress, record: dict[str, Any]
+    vehicle: Vehicle,
+    opts: SquareOptions,
+    monitor: FlightMonitor,
+    progress: Progress,
+    record: dict[str, Any],
+    on_mission_home: Callable[[Home], None] = lambda home: None,
 ) -> None:
-    """The flight itself; any failure raises a :class:`GcsError` with the one-line reason."""
+    """The flight itself; any failure raises a :class:`GcsError` with the one-line reason.
+    ``on_mission_home`` is told the home the square's items are placed around."""
     await vehicle.connection.wait_vehicle(None)
     progress.note(f"vehicle {vehicle.connection.vehicle_sysid} heard on {opts.connect}")
     monitor.stage = "waiting for the home position"
     home = await _wait_home(vehicle)
     monitor.items = square_mission(home, opts.side_m, opts.alt_m, opts.speed_mps)
+    on_mission_home(home)
     monitor.stage = "waiting for the pre-arm checks"
     progress.note("waiting for the pre-arm checks")
     await _wait_prearm(vehicle)
@@ -250,7 +258,8 @@ async def fly_and_log(opts: SquareOptions, progress: Progress) -> Outcome:
     record: dict[str, Any] = {"controller": opts.controller, "autopilot_sw": None}
     outcome = INTERRUPTED
     try:
-        outcome = await _fly_logged(opts, monitor, progress, record, [tlog.write, csv_log.write])
+        listeners: list[Listener] = [tlog.write, csv_log.write]
+        outcome = await _fly_logged(opts, monitor, progress, record, listeners, csv_log.set_path_origin)
     finally:
         progress.finish()
         tlog.close()
@@ -270,6 +279,7 @@ async def _fly_logged(
     progress: Progress,
     record: dict[str, Any],
     listeners: list[Listener],
+    on_mission_home: Callable[[Home], None],
 ) -> Outcome:
     """Open the link and fly within the wall-clock timeout; failures become an :class:`Outcome`."""
     try:
@@ -280,7 +290,7 @@ async def _fly_logged(
     try:
         try:
             async with asyncio.timeout(opts.timeout_s) as deadline:
-                await fly(vehicle, opts, monitor, progress, record)
+                await fly(vehicle, opts, monitor, progress, record, on_mission_home)
         finally:
             autopilot = vehicle.connection.latest.get("AUTOPILOT_VERSION")
             record["autopilot_sw"] = autopilot.flight_sw_version if autopilot is not None else None

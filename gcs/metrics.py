@@ -14,9 +14,10 @@ was sampled (the CSV's ``*_time_s`` columns), however many rows held it:
   the estimated height above home (what the controller saw);
 - cross-track error: horizontal distance to the square path (the closed polyline of its corners),
   over the leg phases only (takeoff and landing left out); ``straight`` leaves out samples within
-  1.5 m of a corner, ``full`` keeps them. ``est_ref_lateral_*``: the estimate's distance from the
-  reference at the same time, across the leg (the controller's own tracking error, without the
-  reference's own distance from the path);
+  1.5 m of a corner, ``full`` keeps them. On the estimate the path is where its items were placed,
+  around the mission's home (``path_origin_*``: home moves at arming, by 0.11 m on seed 0).
+  ``est_ref_lateral_*``: the estimate's distance from the reference at the same time, across the leg
+  (the controller's own tracking error, without the reference's own distance from the path);
 - altitude RMSE over the legs against the takeoff altitude (truth and estimate);
 - control activity: RMS of the true roll and pitch rate on the straight legs (flying straight at
   constant speed needs none: this is how much the vehicle is jostled to hold the line);
@@ -38,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightkit.frames import quat_from_euler
-from gcs.csvlog import AXES, HOME_ERROR_COLUMNS, FlightLog
+from gcs.csvlog import AXES, HOME_ERROR_COLUMNS, PATH_ORIGIN_COLUMNS, FlightLog
 
 TAKEOFF_PHASE = "takeoff"
 LEG_PHASES = ("leg1", "leg2", "leg3", "leg4")
@@ -298,7 +299,10 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
     # roll and pitch rates come in the same message as the true position: the same samples
     rates = _values_at(log, truth.rows, ["truth_p_radps", "truth_q_radps"])[legs[truth.rows]]
     tilt_rate = np.linalg.norm(rates[truth_straight], axis=1)
-    est_xte, est_straight = cross_track(est)
+    # the estimate against the path its items were placed on: around the mission's home (home moves
+    # at arming); a log without the columns counts it 0
+    path_origin = np.nan_to_num(_values_at(log, est.rows, list(PATH_ORIGIN_COLUMNS)))
+    est_xte, est_straight = cross_track(Samples(est.rows, est.time_s, est.values[:, :2] - path_origin))
     on_legs_est = legs[est.rows]
     lateral = _lateral_error_m(log, est, corners)[on_legs_est][est_straight]
 

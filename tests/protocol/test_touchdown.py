@@ -4,8 +4,9 @@ above ``TOUCHDOWN_RATE_MAX_DPS``.
 The real plant (:class:`sitl.plant.Plant` behind its :class:`sitl.bridge.HilBridge`) and the autopilot's
 real HIL link (:class:`autopilot.hil.HilLink`) in lockstep over loopback UDP, the flight core between
 them; the test takes off, lands, and reads the rate setpoint of every 250 Hz control step from the
-flight core's record, with the plant's true height beside it (truth judges; it never reaches the
-autopilot).
+flight core's record (for ``mpc-att`` the body rates its MPC plans for the next step), with the plant's
+true height beside it (truth judges; it never reaches the autopilot), and the body-rate bound the flight
+core hands the vehicle level.
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ class Step:
     armed: bool
     landing: bool
     rates_dps: np.ndarray | None
+    rate_limit_dps: np.ndarray | None  # the body-rate bound the flight core handed the vehicle level
 
 
 class LandingFlight:
@@ -73,9 +75,11 @@ class LandingFlight:
         motors, armed = self.core.on_imu_frame(imu, baro, mag)
         record, commander = self.core.record, self.core.commander
         rates = None if record.rate_sp is None else np.degrees(record.rate_sp.rates_frd_rps)
+        sp = record.attitude_sp
+        limit = None if sp is None or sp.rate_max_frd_rps is None else np.degrees(sp.rate_max_frd_rps)
         self.steps.append(
             Step(imu.time_us * 1e-6, -truth.pos_ned_m[2], truth.on_ground, commander.touchdown, armed,
-                 self._landing_from_s is not None, rates)
+                 self._landing_from_s is not None, rates, limit)
         )
         return motors, armed
 
@@ -132,3 +136,7 @@ def test_from_touchdown_to_disarm_no_body_rate_above_the_limit(controller: str) 
     assert len(commanded) > 50  # at least 0.2 s on the ground before the motors idle
     largest_dps = float(np.abs(commanded).max())
     assert largest_dps <= TOUCHDOWN_RATE_MAX_DPS + 1e-9, f"{largest_dps:.1f} deg/s after touchdown"
+    # AND from the detector's touchdown every step's vehicle level was given the limit (a controller
+    # that plans its rates, mpc-att, plans within it; here even unlimited it would plan under 12 deg/s)
+    limits = [s.rate_limit_dps for s in steps[detected:] if s.rates_dps is not None]
+    assert all(lim is not None and np.all(lim <= TOUCHDOWN_RATE_MAX_DPS + 1e-9) for lim in limits)

@@ -153,3 +153,25 @@ def test_truth_is_around_the_takeoff_point_the_estimate_around_home_and_home_err
     assert (log["est_n_m"][last], log["est_d_m"][last]) == pytest.approx((0.0, -5.0), abs=1e-6)
     error = [log[f"home_error_{a}_m"][last] for a in "ned"]
     assert error == pytest.approx([0.05, 0.0, -0.1], abs=0.01)
+
+
+def test_the_path_origin_is_the_mission_home_around_the_home_that_moved_at_arming(tmp_path: Path) -> None:
+    # GIVEN a mission placed around the home of before arming, and the home set again at arming
+    # 0.11 m south and 0.003 m west of it (the vehicle's estimate moved meanwhile)
+    origin = GeodeticPoint(*HOME)
+    before, at_arming = Home.at(origin, (0.0, 0.0, 0.01)), Home.at(origin, (-0.11, -0.003, 0.03))
+    msgs = [received(home_position_message(before, 0)), truth_at(100_000, origin)]
+    msgs += [received(home_position_message(at_arming, 0))]
+    msgs += [truth_at(200_000, origin), truth_at(300_000, origin)]
+    for told in (True, False):
+        log = TelemetryCsv(tmp_path / "t.csv", PHASES)
+        if told:
+            log.set_path_origin(before)
+        for msg in msgs:
+            log.write(msg)
+        log.close()
+        table = read_flight_csv(tmp_path / "t.csv")
+        last = len(table) - 1
+        # THEN the path origin is the mission's home around the new home; 0 if never told
+        expected = (0.11, 0.003) if told else (0.0, 0.0)
+        assert (table["path_origin_n_m"][last], table["path_origin_e_m"][last]) == pytest.approx(expected)

@@ -250,3 +250,20 @@ def test_mpc_counters_are_the_last_totals_received_and_none_without_any() -> Non
     # and a log that never received them has none
     m = flight_metrics(flight_log(7, time_s=np.arange(7) * 0.05), SIDE_M, ALT_M)
     assert m["mpc_solve_failures"] is None and m["mpc_fallbacks"] is None
+
+
+def test_the_estimate_is_measured_against_the_path_where_its_items_were_placed() -> None:
+    # GIVEN an estimate flying the square exactly, placed around a mission home that lies 0.11 m north of
+    # the home the log is around (home moved at arming)
+    truth, phase = square_offset_outward(0.0)
+    est = truth + [0.11, 0.0]
+    log = legs_log(truth, phase, est)
+    log.columns["path_origin_n_m"][:] = 0.11
+    log.columns["path_origin_e_m"][:] = 0.0
+    # WHEN the metrics are computed THEN the estimate is on its path
+    m = flight_metrics(log, SIDE_M, ALT_M)
+    assert m["est_cross_track_straight_rmse_m"] == pytest.approx(0.0, abs=1e-9)
+    # AND without the path origin the same estimate is 0.11 m off on the east and west legs
+    log.columns["path_origin_n_m"][:] = np.nan
+    m = flight_metrics(log, SIDE_M, ALT_M)
+    assert m["est_cross_track_straight_rmse_m"] == pytest.approx(0.11 / math.sqrt(2.0), rel=0.02)
