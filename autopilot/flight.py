@@ -50,6 +50,7 @@ from autopilot.navigation.config import (
 from autopilot.navigation.events import Event
 from autopilot.paramspec import config_from_values, specs_of
 from autopilot.records import EstimateRecord, EstimatorReport, FlightRecord
+from autopilot.solve_log import SolveLog
 from autopilot.topics import (
     AttitudeThrustSetpoint,
     BaroSample,
@@ -66,6 +67,7 @@ from autopilot.topics import (
 from flightkit.airframe import Airframe
 from flightkit.frames import euler_from_quat, quat_from_euler
 from flightkit.simclock import RateSchedule
+from flightkit.solves import SolveReport
 
 log = logging.getLogger("autopilot.flight")
 
@@ -118,6 +120,7 @@ class FlightCore:
         self._last_baro_us = self._last_mag_us = -SENSOR_TIMEOUT_US
         self._position_schedule = RateSchedule(POSITION_RATE_HZ)
         self._flying = False
+        self._solve_log = SolveLog()
         self._build_controllers(values)
         self._frame = self._frame_end(0, self._health(self._state))
         self._record: FlightRecord | None = None
@@ -173,6 +176,11 @@ class FlightCore:
             record = self._record = self._publish()
         return record
 
+    def take_solves(self) -> tuple[list[SolveReport], int]:
+        """The online solvers' steps since the last call (at most the last
+        :data:`autopilot.solve_log.QUEUE_STEPS`), and the index of the first in the count since start."""
+        return self._solve_log.take()
+
     def estimator_report(self) -> EstimatorReport:
         """The estimator's health and position variances now (for ESTIMATOR_STATUS, 1 Hz)."""
         ekf = self._ekf
@@ -203,8 +211,10 @@ class FlightCore:
         return self._by_type[self.commander.config.controller_type]
 
     def _refresh_diagnostics(self) -> None:
-        """Collect the controllers' diagnostics (after a step that may have changed them)."""
+        """Collect the controllers' diagnostics (after a step that may have changed them); a solver's
+        step goes to the solve log."""
         self._diagnostics = tuple(c.diagnostics() for c in self._by_type)
+        self._solve_log.note(self._state.time_us, self._diagnostics)
 
     def _take_over(self, controller: FlightController, position: bool, vehicle: bool) -> None:
         """Reset ``controller``'s levels to continue from the commands flown (from scratch if not flying)."""

@@ -9,6 +9,10 @@ SYS_STATUS and BATTERY_STATUS carry the plant's pack (from BATTERY_STATUS on the
 charge state the autopilot's thresholds give it (BAT_LOW_THR ...); without a pack reporting,
 SYS_STATUS says "unknown" (voltage UINT16_MAX, current and remaining -1) and BATTERY_STATUS is not sent.
 
+DEBUG_FLOAT_ARRAY ``MPC_SOLVES`` carries every step of the online solvers (the MPCs, the LQR): the
+kinds of constraint active, solve time and iterations, and whether the fallback flew it, in the
+encoding of :mod:`flightkit.solves`; each tick sends the steps since the last one.
+
 NAMED_VALUE_INT carries the solvers' health counters the way PX4 exposes custom debug values:
 ``MPC_FAIL`` (QPs not solved to tolerance) and ``MPC_FALLBK`` (steps a fallback flew instead of the
 solver), both totals over every registered controller since the autopilot started, also across the
@@ -25,6 +29,7 @@ from autopilot.records import FlightRecord
 from autopilot.services.links import LinkSet
 from autopilot.services.streams import MessageBuilder, StreamScheduler
 from autopilot.topics import BatterySample
+from flightkit import solves
 from flightkit.frames import euler_from_quat
 from flightkit.home import home_position_message
 from flightkit.transport import mavlink
@@ -79,6 +84,7 @@ class Telemetry:
             (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, self.servo_output_raw, 10.0),
             (M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, self.relayed_truth, 25.0),
             (M.MAVLINK_MSG_ID_NAMED_VALUE_INT, self.mpc_counters, 1.0),
+            (M.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, self.debug_float_arrays, 20.0),
         ]
         for msg_id, builder, rate_hz in table:
             streams.add(msg_id, builder, rate_hz)
@@ -279,6 +285,11 @@ class Telemetry:
     def relayed_truth(self) -> M.MAVLink_hil_state_quaternion_message | None:
         """The plant's newest ground truth, passed on unchanged (never used by the estimator)."""
         return self.truth
+
+    def debug_float_arrays(self) -> list[M.MAVLink_debug_float_array_message]:
+        """DEBUG_FLOAT_ARRAY ``MPC_SOLVES``: the solver steps since the last call (none: nothing sent)."""
+        reports, first_index = self.core.take_solves()
+        return solves.encode(reports, first_index)
 
     def mpc_counters(self) -> list[M.MAVLink_named_value_int_message]:
         """NAMED_VALUE_INT ``MPC_FAIL`` and ``MPC_FALLBK``: solves failed and fallback steps, totals over

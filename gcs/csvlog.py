@@ -10,9 +10,11 @@ altitude) minus the true takeoff point, NED; an estimate minus the truth in the 
 lies around home (horizontal, m; 0 until told, see :meth:`TelemetryCsv.set_path_origin`): home moves at
 arming, the uploaded path does not, so the estimate's distance from the path is measured from there. The
 controller output from ATTITUDE_TARGET, the motors from SERVO_OUTPUT_RAW, armed / mode / mission
-item / landed state / flight phase from HEARTBEAT, MISSION_CURRENT and EXTENDED_SYS_STATE, and the MPC's
+item / landed state / flight phase from HEARTBEAT, MISSION_CURRENT and EXTENDED_SYS_STATE, the MPC's
 solve failures and fallbacks (totals since the autopilot started) from NAMED_VALUE_INT ``MPC_FAIL`` and
-``MPC_FALLBK`` (NaN until the first one).
+``MPC_FALLBK`` (NaN until the first one), and the online solvers' steps heard in DEBUG_FLOAT_ARRAY
+``MPC_SOLVES`` so far (:data:`gcs.solve_stats.SOLVE_COLUMNS`: shares of steps with each kind of
+constraint active, without an answer, solve time p50 / p99; NaN until the first step).
 
 The clock is the newest ``time_usec`` (HIL_STATE_QUATERNION) or ``time_boot_ms`` (the autopilot's
 messages) seen; both count simulated time from the start of the simulation. Each row holds the latest
@@ -34,11 +36,13 @@ from pathlib import Path
 
 import numpy as np
 
+from flightkit import solves
 from flightkit.frames import euler_from_quat
 from flightkit.home import GeodeticPoint, Home, home_from_message
 from flightkit.transport import mavlink
 from gcs.client.errors import enum_name
 from gcs.client.modes import FlightMode
+from gcs.solve_stats import SOLVE_COLUMNS, FlightSolves
 
 AXES = ("n", "e", "d")
 STATE_COLUMNS = (
@@ -79,6 +83,7 @@ COLUMNS = (
     "armed",
     "mission_seq",
     *NAMED_COUNTER_COLUMNS.values(),
+    *SOLVE_COLUMNS,
     *TEXT_COLUMNS,
 )
 DEFAULT_RATE_HZ = 20.0
@@ -104,6 +109,7 @@ class TelemetryCsv:
         self._values.update(dict.fromkeys(PATH_ORIGIN_COLUMNS, 0.0))
         self._home: Home | None = None
         self._mission_home: Home | None = None
+        self._solves = FlightSolves()
         self._takeoff: GeodeticPoint | None = None  # the true takeoff point
         self._truth: GeodeticPoint | None = None  # the newest true position
         self._sysid: int | None = None
@@ -126,6 +132,7 @@ class TelemetryCsv:
             "EXTENDED_SYS_STATE": self._on_extended_sys_state,
             "HOME_POSITION": self._on_home,
             "NAMED_VALUE_INT": self._on_named_value_int,
+            "DEBUG_FLOAT_ARRAY": self._on_debug_float_array,
         }
 
     def write(self, msg: mavlink.MAVLink_message) -> None:
@@ -244,6 +251,12 @@ class TelemetryCsv:
         if column is not None:
             self._advance(msg.time_boot_ms * 1000)
             self._values[column] = msg.value
+
+    def _on_debug_float_array(self, msg: mavlink.MAVLink_message) -> None:
+        batch = solves.decode(msg)
+        if batch is not None:
+            self._solves.take(batch)
+            self._values.update(self._solves.columns())
 
     def _on_home(self, msg: mavlink.MAVLink_message) -> None:
         self._home = home_from_message(msg)

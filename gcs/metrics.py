@@ -26,7 +26,11 @@ was sampled (the CSV's ``*_time_s`` columns), however many rows held it:
 - home error: HOME_POSITION minus the true takeoff point as the flight ended (the home it flew
   around), horizontal distance and vertical (+: home above the ground the vehicle stood on);
 - MPC health: the autopilot's totals of QPs not solved (``mpc_solve_failures``) and of steps the PID
-  flew instead (``mpc_fallbacks``), the last values the log received (None if it received none).
+  flew instead (``mpc_fallbacks``), the last values the log received (None if it received none);
+- constraint activity, over the online solver's steps of the flight (DEBUG_FLOAT_ARRAY
+  ``MPC_SOLVES``, :mod:`gcs.solve_stats`): steps heard and missed, the share of steps with each kind
+  of constraint active (``mpc_active_share_<kind>``), the share the fallback flew, solve time p50 and
+  p99 (wall clock: they vary with the machine's load); None without an online solver.
 
 :data:`METRICS` names every key with its label and unit: ``gcs report`` shows them in that order.
 """
@@ -40,6 +44,7 @@ import numpy as np
 
 from flightkit.frames import quat_from_euler
 from gcs.csvlog import AXES, HOME_ERROR_COLUMNS, PATH_ORIGIN_COLUMNS, FlightLog
+from gcs.solve_stats import SHARE_COLUMNS, SOLVE_COLUMNS
 
 TAKEOFF_PHASE = "takeoff"
 LEG_PHASES = ("leg1", "leg2", "leg3", "leg4")
@@ -90,6 +95,12 @@ METRICS: tuple[Metric, ...] = (
     Metric("est_takeoff_settling_time_5pct_s", "takeoff settling time ±5 %, on the estimate (s)"),
     Metric("mpc_solve_failures", "MPC solve failures (QPs not solved, total)", 0),
     Metric("mpc_fallbacks", "MPC fallbacks to the PID (steps, total)", 0),
+    Metric("mpc_solves", "solver steps heard (MPC_SOLVES)", 0),
+    Metric("mpc_solves_missed", "solver steps not heard", 0),
+    *(Metric(column, f"share of solver steps with {kind} active") for kind, column in SHARE_COLUMNS.items()),
+    Metric("mpc_fallback_share", "share of solver steps the fallback flew", 4),
+    Metric("mpc_solve_p50_ms", "solve time p50 (ms, wall clock)"),
+    Metric("mpc_solve_p99_ms", "solve time p99 (ms, wall clock)"),
 )
 """Every key :func:`flight_metrics` writes, in report order."""
 
@@ -128,6 +139,12 @@ def last_count(values: np.ndarray) -> int | None:
     """The last finite value as an integer; None if there is none."""
     v = values[np.isfinite(values)]
     return int(v[-1]) if v.size else None
+
+
+def last_value(values: np.ndarray) -> float | None:
+    """The last finite value; None if there is none."""
+    v = values[np.isfinite(values)]
+    return float(v[-1]) if v.size else None
 
 
 def peak(values: np.ndarray) -> float | None:
@@ -344,6 +361,7 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
         "est_takeoff_settling_time_5pct_s": est_step.settling_time_5pct_s,
         "mpc_solve_failures": last_count(log["mpc_solve_failures"]),
         "mpc_fallbacks": last_count(log["mpc_fallbacks"]),
+        **{column: last_value(log[column]) for column in SOLVE_COLUMNS},
     }
 
 

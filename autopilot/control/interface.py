@@ -55,6 +55,11 @@ class VehicleController(Controller[AttitudeThrustSetpoint, TorqueThrustSetpoint]
     """
 
 
+ACTIVE_MULTIPLIER = 1e-7
+"""An OSQP solution's bound row is active when its multiplier's magnitude exceeds this: ADMM leaves the
+multipliers of rows inside their bounds at zero (to rounding)."""
+
+
 @dataclass(frozen=True)
 class SolverStats:
     """An online solver's counts since it was built, and its last solve."""
@@ -65,8 +70,8 @@ class SolverStats:
     last_iterations: int
     last_status: str  # the solver's own word for the last outcome ("solved", "maximum iterations …")
     active_constraints: tuple[str, ...] = ()
-    """Kinds of constraint at their bound in the last solve (e.g. "tilt", "thrust", "du"); empty when
-    none bound or the solver does not report them."""
+    """Kinds of constraint active in the last step's answer (names of
+    :data:`flightkit.solves.CONSTRAINT_KINDS`); empty when none was, or the step had no answer."""
 
 
 class Solver(Protocol[Target, Command]):

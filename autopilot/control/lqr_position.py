@@ -56,25 +56,36 @@ class LqrPositionController(PreviewController):
         self.failures = 0
         self.last_solve_time_s = 0.0
         self.last_status = "not run"
+        self.last_active: tuple[str, ...] = ()
+        """Kinds of constraint whose clip changed the last command ("du", then the box: "tilt"
+        horizontally, "thrust" vertically); empty after a step without an answer."""
 
     def solver_stats(self) -> SolverStats:
         """Steps computed and steps with a non-finite result since built, and the last step."""
-        return SolverStats(self.solves, self.failures, self.last_solve_time_s, 0, self.last_status)
+        return SolverStats(
+            self.solves, self.failures, self.last_solve_time_s, 0, self.last_status, self.last_active
+        )
 
     def _solve(self, u_prev: np.ndarray) -> np.ndarray | None:
         """The unconstrained optimum's u_0: its change from ``u_prev`` clipped, then u_0 at the box."""
         problem = self.problem
         self.solves += 1
         t0 = time.perf_counter()
-        u0 = self._gain_q @ problem.q + self._gain_b @ problem.b
-        du = np.minimum(np.maximum(u0 - u_prev, -self._du_max), self._du_max)
-        u0 = np.minimum(np.maximum(u_prev + du, problem.u_min), problem.u_max)
+        u_opt = self._gain_q @ problem.q + self._gain_b @ problem.b
+        du = np.minimum(np.maximum(u_opt - u_prev, -self._du_max), self._du_max)
+        u_rate = u_prev + du
+        u0 = np.minimum(np.maximum(u_rate, problem.u_min), problem.u_max)
         self.last_solve_time_s = time.perf_counter() - t0
         if not np.isfinite(u0).all():
             self.failures += 1
             self.last_status = "not finite"
+            self.last_active = ()
             return None
         self.last_status = CLOSED_FORM
+        boxed = u0 != u_rate
+        rate_clipped = bool((du != u_opt - u_prev).any())
+        clipped = {"du": rate_clipped, "tilt": bool(boxed[:2].any()), "thrust": bool(boxed[2])}
+        self.last_active = tuple(kind for kind, hit in clipped.items() if hit)
         return u0
 
 

@@ -77,7 +77,7 @@ import scipy.sparse.linalg
 
 from autopilot.control.allocation import AllocationConfig
 from autopilot.control.attitude import AttitudeConfig
-from autopilot.control.interface import ReferenceShape, SolverStats
+from autopilot.control.interface import ACTIVE_MULTIPLIER, ReferenceShape, SolverStats
 from autopilot.control.mpc_attitude_model import INPUTS, STATES, AttitudeModel, state_index, terminal_weight
 from autopilot.control.pid_position import POSITION_RATE_HZ
 from autopilot.control.thrust_vector import ThrustVectorConfig
@@ -103,10 +103,6 @@ iterations in the tail of aggressive steps."""
 _HEIGHT_SCALE_M = 0.1
 _SPEED_SCALE_MPS = 1.0
 """Scales of the vertical deviations in the QP's variables (their size over a horizon)."""
-
-_ACTIVE_DUAL = 1e-7
-"""A row is active when its multiplier exceeds this; OSQP's ADMM leaves the multipliers of rows strictly
-inside their bounds at zero (up to rounding)."""
 
 _LAG_FRESH_US = 20_000
 """A lag estimate older than this (µs) is stale: ``reset`` then takes the given command as achieved."""
@@ -590,7 +586,7 @@ class AttitudeMpcController:
     def _active_kinds(self, y: np.ndarray) -> ConstraintKind:
         out = ConstraintKind.NONE
         for rows, kind in self._kind_rows:
-            if np.abs(y[rows]).max() > _ACTIVE_DUAL:
+            if np.abs(y[rows]).max() > ACTIVE_MULTIPLIER:
                 out |= kind
         return out
 

@@ -24,7 +24,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from autopilot.control.interface import SolverStats
+from autopilot.control.interface import ACTIVE_MULTIPLIER, SolverStats
 from autopilot.control.mpc_model import AUG_STATES
 from autopilot.control.mpc_problem import MpcConfig, PreviewController
 from autopilot.control.thrust_vector import ThrustVectorConfig
@@ -57,6 +57,9 @@ class MpcPositionController(PreviewController):
         self.last_solve_time_s = 0.0
         self.last_iterations = 0
         self.last_status = "not run"
+        self.last_active: tuple[str, ...] = ()
+        """Kinds of constraint active in the last solution (a row of the kind with a non-zero
+        multiplier anywhere in the horizon); empty after a step without an answer."""
         self._plan_x: np.ndarray | None = None  # the last solution, unpacked by :attr:`last_plan`
         self._plan_pos = np.zeros(3)
 
@@ -86,7 +89,12 @@ class MpcPositionController(PreviewController):
     def solver_stats(self) -> SolverStats:
         """Solves and QPs not solved since built, and the last solve."""
         return SolverStats(
-            self.solves, self.solve_failures, self.last_solve_time_s, self.last_iterations, self.last_status
+            self.solves,
+            self.solve_failures,
+            self.last_solve_time_s,
+            self.last_iterations,
+            self.last_status,
+            self.last_active,
         )
 
     def _solve(self, u_prev: np.ndarray) -> np.ndarray | None:
@@ -114,7 +122,12 @@ class MpcPositionController(PreviewController):
         )
         if not ok:
             self.solve_failures += 1
+            self.last_active = ()
             return None
+        bound_y = res.y[n_eq:]
+        self.last_active = tuple(
+            kind for rows, kind in problem.bound_kinds if np.abs(bound_y[rows]).max() > ACTIVE_MULTIPLIER
+        )
         self._plan_x = x.copy()  # the solver may reuse its solution buffer
         self._plan_pos[:] = problem.origin_ned_m
         return x[problem.u0_index].copy()

@@ -161,6 +161,13 @@ class TrackingProblem:
         self.n_eq = 3 * self.n_states
         self.bound_rows = sp.vstack([sp.block_diag(a_u), sp.block_diag(a_du)], format="csc")
         """The inequality rows: u_k of every axis, then Δu_k of the horizontal axes."""
+        self.bound_kinds: tuple[tuple[slice, str], ...] = (
+            (slice(0, 2 * n), "tilt"),
+            (slice(2 * n, 3 * n), "thrust"),
+            (slice(3 * n, 5 * n), "du"),
+        )
+        """The kind of constraint (:data:`flightkit.solves.CONSTRAINT_KINDS`) of each range of
+        :attr:`bound_rows`: the horizontal u box (the tilt limit), the vertical one (thrust), Δu."""
         # Δu_0 is the change from the command applied one call (1/50 s) ago; later ones span dt each.
         du_axis = np.full(n, self.du_max_mps2)
         du_axis[0] = self.du_first_max_mps2

@@ -30,7 +30,11 @@ SINCE_ARMING = frozenset({
     "est_takeoff_rise_time_s", "est_takeoff_settling_time_2pct_s", "est_takeoff_settling_time_5pct_s",
 })
 """summary.json metrics referenced to the instant of arming, which follows the ground station's wall-clock
-timing: all others are the same for the same seed."""
+timing."""
+WALL_CLOCK = frozenset({"mpc_solve_p50_ms", "mpc_solve_p99_ms"})
+"""summary.json metrics measured on the wall clock (they follow the machine's load)."""
+UNSEEDED = SINCE_ARMING | WALL_CLOCK
+"""The metrics one seed does not fix: all others are the same for the same seed."""
 
 
 def free_tcp_port() -> int:

@@ -24,7 +24,7 @@ from campaign.results import TABLE
 from gcs.metrics import METRICS
 from launcher.stack import Stack
 from tests.conftest import ROOT
-from tests.e2e.live import SINCE_ARMING, leftover_processes
+from tests.e2e.live import UNSEEDED, leftover_processes
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(900)]
 SPEC = """name = "tiny"
@@ -105,7 +105,7 @@ def rows(out: Path) -> dict[tuple[str, str, int], dict]:  # type: ignore[type-ar
     return {(r["condition"], r["controller"], r["seed"]): r for r in pq.read_table(out / TABLE).to_pylist()}
 
 
-SEEDED = [m.key for m in METRICS if m.key not in SINCE_ARMING]
+SEEDED = [m.key for m in METRICS if m.key not in UNSEEDED]
 """Every metric the e2e same-seed test compares."""
 
 

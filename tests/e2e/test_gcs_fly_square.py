@@ -32,11 +32,12 @@ from flightkit.transport import mavlink
 from gcs.client import MissionItem, MissionRefusedError, ParamError, connect
 from gcs.csvlog import read_flight_csv
 from gcs.plots import FIGURES
+from gcs.solve_stats import SHARE_COLUMNS
 from gcs.wpl import read_wpl, write_wpl
 from launcher.ports import free_udp_ports
 from launcher.stack import Stack
 from tests.conftest import ROOT, run_command
-from tests.e2e.live import SINCE_ARMING, first, leftover_processes
+from tests.e2e.live import UNSEEDED, first, leftover_processes
 from tests.protocol.services.harness import GroundStation, square_fence, square_mission
 
 FENCE = MissionType.FENCE
@@ -157,6 +158,23 @@ def test_a_controller_with_a_solver_never_failed_nor_fell_back(
     assert (m["mpc_solve_failures"], m["mpc_fallbacks"]) == (0, 0)
 
 
+@pytest.mark.parametrize("controller", controller_names())
+def test_every_solver_step_is_heard_with_its_constraint_activity(
+    flights: dict[str, tuple[int, Path]], controller: str
+) -> None:
+    # the DEBUG_FLOAT_ARRAY MPC_SOLVES the station heard: every step of the solver, none missed, each kind's
+    # share of them, none flown by the fallback, the solve times; nothing for a controller without one
+    m = json.loads((flights[controller][1] / "summary.json").read_text())["metrics"]
+    figures = ("mpc_solves", "mpc_solves_missed", *SHARE_COLUMNS.values(), "mpc_fallback_share",
+               "mpc_solve_p50_ms", "mpc_solve_p99_ms")
+    if controller not in controllers_with_a_solver():
+        assert all(m[k] is None for k in figures)
+        return
+    assert m["mpc_solves"] > 50 * 30 and m["mpc_solves_missed"] == 0  # 30 s or more at 50 Hz or faster
+    assert all(0.0 <= m[column] <= 1.0 for column in SHARE_COLUMNS.values())
+    assert m["mpc_fallback_share"] == 0.0 and 0.0 < m["mpc_solve_p50_ms"] <= m["mpc_solve_p99_ms"]
+
+
 def test_the_same_seed_flies_the_same_flight(flights: dict[str, tuple[int, Path]], tmp_path: Path) -> None:
     # GIVEN the MPC flight of seed 0; WHEN seed 0 is flown again on a fresh stack
     async def again() -> int:
@@ -171,7 +189,7 @@ def test_the_same_seed_flies_the_same_flight(flights: dict[str, tuple[int, Path]
     for summary in (first, second):
         assert (summary["start_at_s"], summary["launch_grid_s"]) == (20, 1.0)
         assert 19.1 <= summary["start_acked_vehicle_time_s"] < 20.0
-    flown = {k: v for k, v in first["metrics"].items() if k not in SINCE_ARMING}
+    flown = {k: v for k, v in first["metrics"].items() if k not in UNSEEDED}
     assert {k: second["metrics"][k] for k in flown} == pytest.approx(flown, rel=1e-9, abs=1e-12)
 
 
@@ -182,6 +200,7 @@ def test_report_compares_every_flight(flights: dict[str, tuple[int, Path]], tmp_
     assert main(["report", *(str(flights[c][1]) for c in names), "--out", str(tmp_path)]) == 0
     text = (tmp_path / "report.md").read_text()
     assert f"| metric | {' | '.join(label_of(c) for c in names)} |" in text
+    assert "| share of solver steps with rate active |" in text
     cross_track = next(line for line in text.splitlines() if "lower steady-state cross-track" in line)
     assert "of PID)" in cross_track and "no data" not in cross_track
 

@@ -135,6 +135,7 @@ def test_ctrl_type_switches_the_vehicle_level_into_and_out_of_the_attitude_mpc_i
     assert core.record.diagnostics_of("mpc-att").solver.solves == 0
     # WHEN CTRL_TYPE selects mpc-att THEN its MPC solves every 250 Hz frame, without falling back, and
     # the command carries the body rates it plans
+    core.take_solves()
     core.apply_parameters(_defaults() | {"CTRL_TYPE": 3}, "CTRL_TYPE")
     _run_at_rest(core, 2750 * FRAME_US, 50)
     record = core.record
@@ -142,6 +143,10 @@ def test_ctrl_type_switches_the_vehicle_level_into_and_out_of_the_attitude_mpc_i
     assert record.controller == "mpc-att" and att.solver is not None
     assert att.solver.solves == 50 and (att.fallbacks, att.fallback_active) == (0, False)
     assert record.torque_sp is not None and record.torque_sp.rates_frd_rps is not None
+    # AND each of those steps is in the solve log, one per frame, for telemetry
+    steps, _ = core.take_solves()
+    assert [(s.ctrl_type, s.time_us) for s in steps] == [(3, (2750 + k) * FRAME_US) for k in range(50)]
+    assert all(s.answered and s.iterations > 0 for s in steps)
     # WHEN CTRL_TYPE selects the PID again THEN the PID inner loop flies, and the MPC no longer solves
     core.apply_parameters(_defaults() | {"CTRL_TYPE": 0}, "CTRL_TYPE")
     motors = _run_at_rest(core, 2800 * FRAME_US, 25)

@@ -104,6 +104,7 @@ def test_the_lqr_command_is_clipped_at_the_mpc_bounds() -> None:
     # THEN the first move is the body-rate bound of one call horizontally, and the climb bound vertically
     np.testing.assert_allclose(u[:2], [problem.du_first_max_mps2, -problem.du_first_max_mps2], atol=1e-9)
     assert u[2] == pytest.approx(problem.u_min[2], abs=1e-9)
+    assert lqr.solver_stats().active_constraints == ("du", "thrust")  # the clips that acted
     # AND held there, horizontally it stops at the tilt bound
     for i in range(1, 40):
         t_us = i * 20_000
@@ -113,6 +114,7 @@ def test_the_lqr_command_is_clipped_at_the_mpc_bounds() -> None:
     np.testing.assert_allclose(u[:2], [problem.u_max[0], problem.u_min[1]], atol=1e-9)
     stats = lqr.solver_stats()
     assert (stats.solves, stats.failures, stats.last_status) == (40, 0, "closed form")
+    assert stats.active_constraints == ("du", "tilt", "thrust")  # rate-clipped beyond the box, then boxed
 
 
 def test_the_lqr_flies_a_leg_as_tightly_as_the_mpc() -> None:

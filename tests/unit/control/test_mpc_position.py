@@ -152,9 +152,11 @@ def test_solution_respects_acceleration_and_rate_constraints() -> None:
     mpc = ctl.primary
     plant = PointMassQuad(pos=HOVER.copy())
     target = HOVER + [100.0, -100.0, -50.0]
+    active: set[str] = set()
     for i in range(40):
         t_us = i * 20_000
         sp = ctl.update(plant.state(t_us), horizon(hold(target), t_us))
+        active |= set(ctl.solver_stats().active_constraints)
         plan = mpc.last_plan
         assert plan is not None and ctl.fallbacks == 0
         tol = 1e-2  # OSQP stops at eps = 1e-3 on scaled residuals
@@ -167,6 +169,12 @@ def test_solution_respects_acceleration_and_rate_constraints() -> None:
     assert np.abs(plan.u_mps2[:, :2]).max() == pytest.approx(problem.u_max[0], abs=0.01)  # tilt bound reached
     assert plan.u_mps2[:, 2].min() == pytest.approx(problem.u_min[2], abs=0.01)  # thrust bound reached
     assert sp.thrust_n <= mpc.thrust_vector.thrust_max_n + 1e-9
+    # AND the solves report every kind at its bound, the last one the box it rides (a hovering MPC none)
+    assert active == {"tilt", "thrust", "du"}
+    assert ctl.solver_stats().active_constraints == ("tilt", "thrust")
+    hover = mpc_flown()
+    fly_position(hover, PointMassQuad(pos=HOVER.copy()), hold(HOVER), 1.0)
+    assert hover.solver_stats().active_constraints == ()
 
 
 def test_rate_constraint_bounds_the_command_change_between_calls() -> None:

@@ -10,8 +10,10 @@ import pytest
 
 from flightkit.frames import ned_to_geodetic
 from flightkit.home import GeodeticPoint, Home, home_position_message
+from flightkit.solves import SolveReport, encode
 from flightkit.transport import mavlink
 from gcs.csvlog import COLUMNS, TelemetryCsv, read_flight_csv
+from gcs.metrics import flight_metrics
 from gcs.square import PHASES
 from tests.unit.gcs.gcs_synthetic import HOME, flight_messages
 
@@ -175,3 +177,28 @@ def test_the_path_origin_is_the_mission_home_around_the_home_that_moved_at_armin
         # THEN the path origin is the mission's home around the new home; 0 if never told
         expected = (0.11, 0.003) if told else (0.0, 0.0)
         assert (table["path_origin_n_m"][last], table["path_origin_e_m"][last]) == pytest.approx(expected)
+
+
+def test_the_solver_steps_heard_so_far_are_tallied_in_each_row_and_the_last_is_the_flights(
+    tmp_path: Path,
+) -> None:
+    # GIVEN 18 steps of mpc-att with the rate bound active in 6, then a message that never arrived, then
+    # 18 more like the first, between estimates at 0.1 and 0.2 s
+    steps = [SolveReport(4000 * k, 3, 2e-4, 5, ("rate",) if k % 3 == 0 else (), True) for k in range(18)]
+    first, lost, last = (received(m) for m in encode(steps * 3, 0))
+    msgs = [received(mavlink.MAVLink_local_position_ned_message(100, 0, 0, 0, 0, 0, 0)), first, last]
+    msgs += [received(mavlink.MAVLink_local_position_ned_message(200, 0, 0, 0, 0, 0, 0))]
+    msgs += [received(mavlink.MAVLink_local_position_ned_message(300, 0, 0, 0, 0, 0, 0))]
+    assert lost.data[1] == 18
+    write(tmp_path / "t.csv", msgs)
+    log = read_flight_csv(tmp_path / "t.csv")
+    last_row = len(log) - 1
+    # THEN the last row holds the tally: 36 heard, 18 missed, rate active in a third
+    assert (log["mpc_solves"][last_row], log["mpc_solves_missed"][last_row]) == (36, 18)
+    assert log["mpc_active_share_rate"][last_row] == pytest.approx(1 / 3)
+    assert log["mpc_solve_p99_ms"][last_row] == pytest.approx(0.2)
+    # AND the flight's metrics read it
+    m = flight_metrics(log, 10.0, 5.0)
+    assert (m["mpc_solves"], m["mpc_active_share_rate"], m["mpc_active_share_motor"]) == pytest.approx(
+        (36, 1 / 3, 0.0)
+    )
