@@ -11,9 +11,10 @@ The attitude MPC (``--controller mpc-att``, CTRL_TYPE 3: the PID position loop, 
 vehicle level with the PID inner loop as fallback) flies the same square through the same flight
 core and has its own table and ``bench/out/mpc_att.json``: every solve's time and iterations at
 250 Hz and its horizon, failures, fallbacks, the share of solves with each kind of bound active, and
-the tracking; ``--mpc-att`` runs only that part.
+the tracking; ``--mpc-att`` runs only that part. It flies ``--repeats`` identical flights (3) and
+also reports each solve's fastest time over them.
 
-    .venv/bin/python -m bench.bench_mpc [--horizons 10 20 40] [--seed 1] [--mpc-att]
+    .venv/bin/python -m bench.bench_mpc [--horizons 10 20 40] [--seed 1] [--mpc-att] [--repeats 3]
 
 The machine is shared: tails (p99, max) include time the process was not scheduled.
 """
@@ -207,26 +208,44 @@ def print_table(results: dict) -> None:
     )
 
 
-def mpc_att_timings(seed: int) -> dict:
-    """The attitude MPC (``mpc-att``, CTRL_TYPE 3) over the square: every solve's time, iterations and
-    active kinds of bound, at 250 Hz and its horizon; fallbacks and tracking on truth beside."""
-    config = AttitudeMpcConfig()
-    flight = SquareFlight(seed=seed)
+def _mpc_att_flight(flight: SquareFlight) -> tuple[UpdateTimes, list[str], Fallback, FlightRecord]:
+    """One square with mpc-att: the timings, the active kinds of every solve, the composition flown."""
     core, times = flight_core(CTRL_TYPE=controller_info("mpc-att").ctrl_type), UpdateTimes()
     flown = core.controller("mpc-att").vehicle  # Fallback(attitude MPC, PID inner loop), as built
     active = times.time_mpc_att(flown)  # type: ignore[arg-type]
     record = fly_square(core, flight)
+    return times, active, flown, record  # type: ignore[return-value]
+
+
+def mpc_att_timings(seed: int, repeats: int) -> dict:
+    """The attitude MPC (``mpc-att``, CTRL_TYPE 3) over the square: every solve's time, iterations and
+    active kinds of bound, at 250 Hz and its horizon; fallbacks and tracking on truth beside.
+
+    The flight is flown ``repeats`` times: one seed is one flight, so each solve is the same problem
+    every time (checked: the same iterations), and its fastest time over the flights is its cost
+    without the time the shared machine did not run the process (``fastest_solve_ms``; ``solve_ms`` is
+    the first flight's, raw)."""
+    config = AttitudeMpcConfig()
+    flight = SquareFlight(seed=seed)
+    flights = [_mpc_att_flight(flight) for _ in range(max(repeats, 1))]
+    times, active, flown, record = flights[0]
+    for other, _, _, _ in flights[1:]:
+        if other.iterations != times.iterations:
+            raise RuntimeError("repeated mpc-att flights solved different problems")
+    fastest = np.min([t.solve_s for t, _, _, _ in flights], axis=0)
     iters = np.asarray(times.iterations)
     solves = len(times.solve_s)
-    stats = flown.solver_stats()  # type: ignore[union-attr]
+    stats = flown.solver_stats()
     return {
         "seed": seed,
         "rate_hz": 250,
         "horizon": config.horizon,
         "dt_s": config.dt_s,
         "max_iter": config.max_iter,
+        "repeats": len(flights),
         "solves": solves,
         "solve_ms": _ms(times.solve_s),
+        "fastest_solve_ms": _ms(list(fastest)),
         "update_ms": _ms(times.update_s),
         "iterations": {
             "median": float(np.median(iters)),
@@ -234,7 +253,7 @@ def mpc_att_timings(seed: int) -> dict:
             "max": int(iters.max()),
         },
         "solve_failures": stats.failures,
-        "fallbacks": flown.fallbacks,  # type: ignore[union-attr]
+        "fallbacks": flown.fallbacks,
         "active_share": {k: round(active.count(k) / solves, 4) for k in kind_names(~ConstraintKind.NONE)},
         **_tracking(record, flight),
     }
@@ -249,6 +268,11 @@ def print_att_table(r: dict) -> None:
         f"max {it['max']}; "
         f"failures {r['solve_failures']}, fallbacks {r['fallbacks']}"
     )
+    f = r["fastest_solve_ms"]
+    print(
+        f"fastest of {r['repeats']} identical flights per solve: p50 {f['median']:.4f} p99 {f['p99']:.4f} "
+        f"max {f['max']:.4f} ms"
+    )
     print("active share: " + ", ".join(f"{k} {v:.2%}" for k, v in sh.items()))
     print(
         f"cross-track rmse {r['cross_track_rmse_m']:.4f} m, max {r['cross_track_max_m']:.4f} m, "
@@ -261,6 +285,9 @@ def main() -> None:
     parser.add_argument("--horizons", type=int, nargs="+", default=[10, 20, 40])
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--mpc-att", action="store_true", help="only the attitude MPC's table")
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="identical mpc-att flights, for each solve's fastest time"
+    )
     args = parser.parse_args()
     OUT_PATH.parent.mkdir(parents=True, exist_ok=True)
     if not args.mpc_att:
@@ -268,7 +295,7 @@ def main() -> None:
         print_table(results)
         OUT_PATH.write_text(json.dumps(results, indent=2) + "\n")
         print(f"wrote {OUT_PATH}")
-    att = mpc_att_timings(args.seed)
+    att = mpc_att_timings(args.seed, args.repeats)
     print_att_table(att)
     ATT_OUT_PATH.write_text(json.dumps(att, indent=2) + "\n")
     print(f"wrote {ATT_OUT_PATH}")

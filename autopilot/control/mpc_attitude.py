@@ -41,7 +41,8 @@ also closes the altitude loop itself (the paper's altitude MPC), on top of what 
 does.
 
 **Rate bounds.** ``MC_*RATE_MAX``, or the setpoint's ``rate_max_frd_rps`` where tighter (the flight
-core's touchdown limit); the command's ``rates_frd_rps`` are the planned rates of the next step.
+core's touchdown limit), from the second predicted state on (the first is the measurement's:
+:data:`_FIRST_BOUNDED_STEP`); the command's ``rates_frd_rps`` are the planned rates of the next step.
 
 **Lag state.** The achieved thrust and torques are not measured: they are propagated through the motor
 lag from the commands applied between calls; the caller says which command it flew each step
