@@ -110,6 +110,8 @@ def test_the_flying_controller_reads_its_own_reference_and_reports_its_diagnosti
     # THEN it read its own horizon (N + 1 rows at its step), solved every 50 Hz step and never fell back
     assert record.controller == "mpc" and record.reference is not None
     assert (len(record.reference.pos_ned_m), record.reference.dt_s) == (21, 0.05)
+    # AND handed it on to the vehicle level with the setpoint (the altitude reference of mpc-att)
+    assert record.attitude_sp is not None and record.attitude_sp.reference is record.reference
     assert mpc.solver is not None and mpc.solver.solves > 0 and mpc.solver.failures == 0
     assert (mpc.fallbacks, mpc.fallback_active) == (0, False)
     # WHEN CTRL_TYPE selects the PID in flight THEN it flies on one row of reference, and the MPC's
@@ -143,6 +145,8 @@ def test_ctrl_type_switches_the_vehicle_level_into_and_out_of_the_attitude_mpc_i
     assert record.controller == "mpc-att" and att.solver is not None
     assert att.solver.solves == 50 and (att.fallbacks, att.fallback_active) == (0, False)
     assert record.torque_sp is not None and record.torque_sp.rates_frd_rps is not None
+    # with a reference as long as its MPC's horizon (12 x 8 ms) and a position step more, 20 ms apart
+    assert (len(record.reference.pos_ned_m), record.reference.dt_s) == (7, 0.02)
     # AND each of those steps is in the solve log, one per frame, for telemetry
     steps, _ = core.take_solves()
     assert [(s.ctrl_type, s.time_us) for s in steps] == [(3, (2750 + k) * FRAME_US) for k in range(50)]
