@@ -30,7 +30,9 @@ import logging
 from collections.abc import Callable, Mapping
 from typing import NamedTuple
 
-from autopilot.control.inner_loop import Motors
+import numpy as np
+
+from autopilot.control.inner_loop import TOUCHDOWN_RATE_MAX_DPS, Motors
 from autopilot.control.interface import ControllerDiagnostics
 from autopilot.control.pid_position import POSITION_RATE_HZ
 from autopilot.control.registry import CONTROL_CONFIGS, FlightController, build_controllers, build_inner_loop
@@ -48,6 +50,7 @@ from autopilot.navigation.config import (
 from autopilot.navigation.events import Event
 from autopilot.paramspec import config_from_values, specs_of
 from autopilot.records import EstimateRecord, EstimatorReport, FlightRecord
+from autopilot.solve_log import SolveLog
 from autopilot.topics import (
     AttitudeThrustSetpoint,
     BaroSample,
@@ -64,6 +67,7 @@ from autopilot.topics import (
 from flightkit.airframe import Airframe
 from flightkit.frames import euler_from_quat, quat_from_euler
 from flightkit.simclock import RateSchedule
+from flightkit.solves import SolveReport
 
 log = logging.getLogger("autopilot.flight")
 
@@ -73,6 +77,8 @@ _NAVIGATION_PARAMS = {spec.name for cls in (NavigationConfig, LandDetectorConfig
 _SAFETY_PARAMS = {spec.name for cls in SAFETY_CONFIG_CLASSES for spec in specs_of(cls)}
 
 _MOTORS_OFF: Motors = (0.0, 0.0, 0.0, 0.0)
+_TOUCHDOWN_RATES_RPS = np.radians(np.full(3, TOUCHDOWN_RATE_MAX_DPS))
+_TOUCHDOWN_RATES_RPS.flags.writeable = False
 
 
 class _FrameEnd(NamedTuple):
@@ -114,6 +120,7 @@ class FlightCore:
         self._last_baro_us = self._last_mag_us = -SENSOR_TIMEOUT_US
         self._position_schedule = RateSchedule(POSITION_RATE_HZ)
         self._flying = False
+        self._solve_log = SolveLog()
         self._build_controllers(values)
         self._frame = self._frame_end(0, self._health(self._state))
         self._record: FlightRecord | None = None
@@ -169,6 +176,11 @@ class FlightCore:
             record = self._record = self._publish()
         return record
 
+    def take_solves(self) -> tuple[list[SolveReport], int]:
+        """The online solvers' steps since the last call (at most the last
+        :data:`autopilot.solve_log.QUEUE_STEPS`), and the index of the first in the count since start."""
+        return self._solve_log.take()
+
     def estimator_report(self) -> EstimatorReport:
         """The estimator's health and position variances now (for ESTIMATOR_STATUS, 1 Hz)."""
         ekf = self._ekf
@@ -199,8 +211,10 @@ class FlightCore:
         return self._by_type[self.commander.config.controller_type]
 
     def _refresh_diagnostics(self) -> None:
-        """Collect the controllers' diagnostics (after a step that may have changed them)."""
+        """Collect the controllers' diagnostics (after a step that may have changed them); a solver's
+        step goes to the solve log."""
         self._diagnostics = tuple(c.diagnostics() for c in self._by_type)
+        self._solve_log.note(self._state.time_us, self._diagnostics)
 
     def _take_over(self, controller: FlightController, position: bool, vehicle: bool) -> None:
         """Reset ``controller``'s levels to continue from the commands flown (from scratch if not flying)."""
@@ -273,9 +287,15 @@ class FlightCore:
         self._reference = ref = commander.reference(t_us, shape.dt_s, shape.n)
         if flying:
             setpoint = controller.position.update(state, ref)
-            if commander.touchdown:  # as PX4 with ground contact: on the ground, no horizontal thrust
+            # the reference goes on to the vehicle level (the altitude reference of mpc-att's MPC)
+            changes: dict[str, object] = {"reference": ref}
+            if commander.touchdown:  # as PX4 with ground contact: level, no horizontal thrust; turn slowly;
+                # the ground holds the height: the vehicle level follows the thrust setpoint
                 yaw_rad = euler_from_quat(setpoint.quat_wxyz)[2]
-                setpoint = dataclasses.replace(setpoint, quat_wxyz=quat_from_euler(0.0, 0.0, yaw_rad))
+                changes["quat_wxyz"] = quat_from_euler(0.0, 0.0, yaw_rad)
+                changes["rate_max_frd_rps"] = _TOUCHDOWN_RATES_RPS
+                changes["reference"] = None
+            setpoint = dataclasses.replace(setpoint, **changes)
             self._attitude_sp = setpoint
             self._thrust_frac = setpoint.thrust_n / self._airframe.max_thrust_n
             self._refresh_diagnostics()

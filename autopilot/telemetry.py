@@ -14,6 +14,9 @@ rotor speed ``c · ω_max``, floats: SERVO_OUTPUT_RAW's whole microseconds are a
 and DEBUG_FLOAT_ARRAY ``CTRL_U`` the flying controller's own command u1 (N), u2..u4 (N m) of eq (10),
 what the allocator was given (NaN while no controller flies), at the same instants, so that a ground
 station can set the wrench the motors produce (eq (10) of the commands) beside the one asked for.
+DEBUG_FLOAT_ARRAY ``MPC_SOLVES`` carries every step of the online solvers (the MPCs, the LQR): the
+kinds of constraint active, solve time and iterations, and whether the fallback flew it, in the
+encoding of :mod:`flightkit.solves`; each tick sends the steps since the last one.
 
 NAMED_VALUE_INT carries the solvers' health counters the way PX4 exposes custom debug values:
 ``MPC_FAIL`` (QPs not solved to tolerance) and ``MPC_FALLBK`` (steps a fallback flew instead of the
@@ -31,6 +34,7 @@ from autopilot.records import FlightRecord
 from autopilot.services.links import LinkSet
 from autopilot.services.streams import MessageBuilder, StreamScheduler
 from autopilot.topics import BatterySample
+from flightkit import solves
 from flightkit.frames import euler_from_quat
 from flightkit.home import home_position_message
 from flightkit.transport import mavlink
@@ -296,8 +300,14 @@ class Telemetry:
         return M.MAVLink_actuator_output_status_message(record.time_us, (1 << _MOTORS) - 1, values)
 
     def debug_float_arrays(self) -> list[M.MAVLink_debug_float_array_message]:
-        """One DEBUG_FLOAT_ARRAY per named array: ``CTRL_U``, the controller's own command u1 (N) and
-        u2..u4 (N m, body FRD) of eq (10) in ``data[0..3]``, NaN while no controller flies."""
+        """Every DEBUG_FLOAT_ARRAY of the tick: ``CTRL_U`` (:meth:`control_wrench`), then ``MPC_SOLVES``
+        with the solver steps since the last tick (none: none of it)."""
+        reports, first_index = self.core.take_solves()
+        return [self.control_wrench(), *solves.encode(reports, first_index)]
+
+    def control_wrench(self) -> M.MAVLink_debug_float_array_message:
+        """DEBUG_FLOAT_ARRAY ``CTRL_U``: the controller's own command u1 (N) and u2..u4 (N m, body FRD)
+        of eq (10) in ``data[0..3]``, NaN while no controller flies."""
         record = self._record
         torque = record.torque_sp
         u = [math.nan] * 4
@@ -305,7 +315,7 @@ class Telemetry:
             u = [float(torque.thrust_n), *(float(v) for v in torque.torque_frd_nm[:3])]
         name, array_id = CONTROL_WRENCH_ARRAY
         data = u + [0.0] * (_DEBUG_ARRAY_FIELDS - len(u))
-        return [M.MAVLink_debug_float_array_message(record.time_us, name.encode(), array_id, data)]
+        return M.MAVLink_debug_float_array_message(record.time_us, name.encode(), array_id, data)
 
     def relayed_truth(self) -> M.MAVLink_hil_state_quaternion_message | None:
         """The plant's newest ground truth, passed on unchanged (never used by the estimator)."""

@@ -6,13 +6,17 @@ LOCAL_POSITION_NED + ATTITUDE and the reference from POSITION_TARGET_LOCAL_NED, 
 home (HOME_POSITION's x/y/z in the vehicle's local frame; NaN before the first HOME_POSITION), so that
 "5 m up" reads the same in all three. ``home_error_*``: HOME_POSITION (its latitude, longitude and
 altitude) minus the true takeoff point, NED; an estimate minus the truth in the vehicle's own frame is
-``est − truth + home_error``. The
+``est − truth + home_error``. ``path_origin_*``: where the home the mission's items were placed around
+lies around home (horizontal, m; 0 until told, see :meth:`TelemetryCsv.set_path_origin`): home moves at
+arming, the uploaded path does not, so the estimate's distance from the path is measured from there. The
 controller output from ATTITUDE_TARGET, the motors from SERVO_OUTPUT_RAW (PWM µs) and
 ACTUATOR_OUTPUT_STATUS (``motor*_cmd``: the commands as the plant got them, 0…1 of the rotor speed),
 the controller's own u1..u4 of eq (10) from DEBUG_FLOAT_ARRAY ``CTRL_U``, armed / mode / mission
-item / landed state / flight phase from HEARTBEAT, MISSION_CURRENT and EXTENDED_SYS_STATE, and the MPC's
+item / landed state / flight phase from HEARTBEAT, MISSION_CURRENT and EXTENDED_SYS_STATE, the MPC's
 solve failures and fallbacks (totals since the autopilot started) from NAMED_VALUE_INT ``MPC_FAIL`` and
-``MPC_FALLBK`` (NaN until the first one).
+``MPC_FALLBK`` (NaN until the first one), and the online solvers' steps heard in DEBUG_FLOAT_ARRAY
+``MPC_SOLVES`` so far (:data:`gcs.solve_stats.SOLVE_COLUMNS`: shares of steps with each kind of
+constraint active, without an answer, solve time p50 / p99; NaN until the first step).
 
 The clock is the newest ``time_usec`` (HIL_STATE_QUATERNION) or ``time_boot_ms`` (the autopilot's
 messages) seen; both count simulated time from the start of the simulation. Each row holds the latest
@@ -34,11 +38,13 @@ from pathlib import Path
 
 import numpy as np
 
+from flightkit import solves
 from flightkit.frames import euler_from_quat
 from flightkit.home import GeodeticPoint, Home, home_from_message
 from flightkit.transport import mavlink
 from gcs.client.errors import enum_name
 from gcs.client.modes import FlightMode
+from gcs.solve_stats import SOLVE_COLUMNS, FlightSolves
 
 AXES = ("n", "e", "d")
 STATE_COLUMNS = (
@@ -60,6 +66,8 @@ CONTROL_WRENCH_COLUMNS = ("ctrl_u1_n", "ctrl_u2_nm", "ctrl_u3_nm", "ctrl_u4_nm")
 """The controller's own command: thrust (N), roll, pitch, yaw torques (N m, body FRD), from CTRL_U."""
 CONTROL_WRENCH_ARRAY = "CTRL_U"
 """The DEBUG_FLOAT_ARRAY name that carries them (data[0..3])."""
+PATH_ORIGIN_COLUMNS = ("path_origin_n_m", "path_origin_e_m")
+"""The mission's home (the one its items were placed around) minus HOME_POSITION, north and east (m)."""
 NAMED_COUNTER_COLUMNS = {"MPC_FAIL": "mpc_solve_failures", "MPC_FALLBK": "mpc_fallbacks"}
 """NAMED_VALUE_INT name -> the column holding its latest value."""
 SAMPLE_TIME_COLUMNS = ("truth_time_s", "est_pos_time_s", "est_att_time_s", "ref_time_s")
@@ -78,12 +86,14 @@ COLUMNS = (
     "sp_r_radps",
     "sp_thrust_norm",
     *HOME_ERROR_COLUMNS,
+    *PATH_ORIGIN_COLUMNS,
     *(f"motor{i}_pwm_us" for i in range(1, 5)),
     *MOTOR_COMMAND_COLUMNS,
     *CONTROL_WRENCH_COLUMNS,
     "armed",
     "mission_seq",
     *NAMED_COUNTER_COLUMNS.values(),
+    *SOLVE_COLUMNS,
     *TEXT_COLUMNS,
 )
 DEFAULT_RATE_HZ = 20.0
@@ -106,7 +116,10 @@ class TelemetryCsv:
         self._period_us = round(1e6 / rate_hz)
         self._values: dict[str, object] = dict.fromkeys(COLUMNS, _NAN)
         self._values.update(armed=0, mission_seq=-1, landed_state="", mode="", phase="ground")
+        self._values.update(dict.fromkeys(PATH_ORIGIN_COLUMNS, 0.0))
         self._home: Home | None = None
+        self._mission_home: Home | None = None
+        self._solves = FlightSolves()
         self._takeoff: GeodeticPoint | None = None  # the true takeoff point
         self._truth: GeodeticPoint | None = None  # the newest true position
         self._sysid: int | None = None
@@ -143,6 +156,11 @@ class TelemetryCsv:
         if self._sysid is not None and msg.get_srcSystem() != self._sysid:
             return
         handler(msg)
+
+    def set_path_origin(self, mission_home: Home) -> None:
+        """The home (HOME_POSITION, with its local x/y) the mission's items were placed around."""
+        self._mission_home = mission_home
+        self._update_path_origin()
 
     def close(self) -> None:
         """Flush and close."""
@@ -225,9 +243,15 @@ class TelemetryCsv:
             self._values[name] = value
 
     def _on_debug_float_array(self, msg: mavlink.MAVLink_message) -> None:
+        """``CTRL_U`` (the controller's own u1..u4) or ``MPC_SOLVES`` (the solvers' steps)."""
         if msg.name == CONTROL_WRENCH_ARRAY:
             for name, value in zip(CONTROL_WRENCH_COLUMNS, msg.data, strict=False):
                 self._values[name] = value
+            return
+        batch = solves.decode(msg)
+        if batch is not None:
+            self._solves.take(batch)
+            self._values.update(self._solves.columns())
 
     def _on_heartbeat(self, msg: mavlink.MAVLink_message) -> None:
         if msg.type == mavlink.MAV_TYPE_GCS:
@@ -257,6 +281,14 @@ class TelemetryCsv:
     def _on_home(self, msg: mavlink.MAVLink_message) -> None:
         self._home = home_from_message(msg)
         self._update_home_error()
+        self._update_path_origin()
+
+    def _update_path_origin(self) -> None:
+        home, mission_home = self._home, self._mission_home
+        if home is None or mission_home is None:
+            return
+        self._values["path_origin_n_m"] = mission_home.north_m - home.north_m
+        self._values["path_origin_e_m"] = mission_home.east_m - home.east_m
 
     def _set_takeoff(self, point: GeodeticPoint) -> None:
         self._takeoff = point

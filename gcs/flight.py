@@ -220,11 +220,12 @@ async def fly_and_log(
     phases: Sequence[str],
     monitor: FlightMonitor,
     progress: Progress,
-    fly: Callable[[Vehicle, dict[str, Any]], Awaitable[None]],
+    fly: Callable[[Vehicle, dict[str, Any], TelemetryCsv], Awaitable[None]],
     write_results: Callable[[dict[str, Any], Outcome, str, float], list[str]],
     success: str,
 ) -> Outcome:
-    """Fly (``fly(vehicle, record)``) with logging; ``write_results(record, outcome, started_at, wall_s)``
+    """Fly (``fly(vehicle, record, csv_log)``) with logging;
+    ``write_results(record, outcome, started_at, wall_s)``
     (summary and figures) runs whatever the outcome. ``phases``: the flight phase of each mission item
     in telemetry.csv; ``success``: the message of a flight that ended well.
 
@@ -240,7 +241,8 @@ async def fly_and_log(
     outcome = INTERRUPTED
     try:
         outcome = await _fly_logged(
-            opts, monitor, progress, record, [tlog.write, csv_log.write], lambda v: fly(v, record), success
+            opts, monitor, progress, record, [tlog.write, csv_log.write], lambda v: fly(v, record, csv_log),
+            success,
         )
     finally:
         progress.finish()

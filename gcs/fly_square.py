@@ -11,11 +11,13 @@ fly-* command shares is :mod:`gcs.flight`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from flightkit.controllers import label_of
+from flightkit.home import Home
 from gcs.client import Vehicle
 from gcs.client.errors import MissionMismatchError
 from gcs.csvlog import read_flight_csv
@@ -96,14 +98,21 @@ async def _follow(
 
 
 async def fly(
-    vehicle: Vehicle, opts: SquareOptions, monitor: FlightMonitor, progress: Progress, record: dict[str, Any]
+    vehicle: Vehicle,
+    opts: SquareOptions,
+    monitor: FlightMonitor,
+    progress: Progress,
+    record: dict[str, Any],
+    on_mission_home: Callable[[Home], None] = lambda home: None,
 ) -> None:
-    """The flight itself; any failure raises a :class:`GcsError` with the one-line reason."""
+    """The flight itself; any failure raises a :class:`GcsError` with the one-line reason.
+    ``on_mission_home`` is told the home the square's items are placed around."""
     await vehicle.connection.wait_vehicle(None)
     progress.note(f"vehicle {vehicle.connection.vehicle_sysid} heard on {opts.connect}")
     monitor.stage = "waiting for the home position"
     home = await wait_home(vehicle)
     monitor.items = square_mission(home, opts.side_m, opts.alt_m, opts.speed_mps)
+    on_mission_home(home)
     monitor.stage = "waiting for the pre-arm checks"
     progress.note("waiting for the pre-arm checks")
     await wait_prearm(vehicle)
@@ -130,11 +139,12 @@ async def fly(
 
 async def fly_and_log(opts: SquareOptions, progress: Progress) -> Outcome:
     """Fly the square with logging; summary (and plots, unless interrupted or ``--no-plots``) are
-    written whatever the outcome (:func:`gcs.flight.fly_and_log`)."""
+    written whatever the outcome (:func:`gcs.flight.fly_and_log`); telemetry.csv measures the estimate
+    from the home the square's items were placed around."""
     monitor = FlightMonitor([], PHASES, square_corners_ne(opts.side_m))
     return await fly_and_log_with(
         opts, PHASES, monitor, progress,
-        lambda vehicle, record: fly(vehicle, opts, monitor, progress, record),
+        lambda vehicle, record, log: fly(vehicle, opts, monitor, progress, record, log.set_path_origin),
         lambda record, outcome, started_at, wall_s: write_results(opts, record, outcome, started_at, wall_s),
         SUCCESS,
     )

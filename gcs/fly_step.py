@@ -34,7 +34,7 @@ from typing import Any
 from flightkit.controllers import label_of
 from gcs.client import FlightFailedError, GcsTimeoutError, MissionMismatchError, Vehicle
 from gcs.client.modes import AUTO_LAND, AUTO_LOITER, OFFBOARD, FlightMode
-from gcs.csvlog import read_flight_csv
+from gcs.csvlog import TelemetryCsv, read_flight_csv
 from gcs.flight import (
     DEFAULT_START_AT_S,
     EXIT_INTERRUPTED,
@@ -220,7 +220,7 @@ async def fly_and_log(opts: StepOptions, progress: Progress) -> Outcome:
     whatever the outcome (:func:`gcs.flight.fly_and_log`)."""
     monitor = FlightMonitor([])
 
-    async def flown(vehicle: Vehicle, record: dict[str, Any]) -> None:
+    async def flown(vehicle: Vehicle, record: dict[str, Any], _csv_log: TelemetryCsv) -> None:
         record["step"] = _settings(opts)
         await fly(vehicle, opts, monitor, progress, record)
 

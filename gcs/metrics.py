@@ -14,11 +14,13 @@ was sampled (the CSV's ``*_time_s`` columns), however many rows held it:
   the estimated height above home (what the controller saw);
 - cross-track error: horizontal distance to the square path (the closed polyline of its corners),
   over the leg phases only (takeoff and landing left out); ``straight`` leaves out samples within
-  1.5 m of a corner, ``full`` keeps them. ``est_ref_lateral_*``: the estimate's distance from the
-  reference at the same time, across the leg (the controller's own tracking error, without the
-  reference's own distance from the path); ``est_ref_along_*`` the same along the leg, over the whole
-  legs, corners included (a lag behind, or a lead on, the reference: where a leg speeds up and slows
-  down at the vehicle's limits, planning for them shows here);
+  1.5 m of a corner, ``full`` keeps them. On the estimate the path is where its items were placed,
+  around the mission's home (``path_origin_*``: home moves at arming, by 0.11 m on seed 0).
+  ``est_ref_lateral_*``: the estimate's distance from the reference at the same time, across the leg
+  (the controller's own tracking error, without the reference's own distance from the path);
+  ``est_ref_along_*`` the same along the leg, over the whole legs, corners included (a lag behind, or
+  a lead on, the reference: where a leg speeds up and slows down at the vehicle's limits, planning for
+  them shows here);
 - altitude RMSE over the legs against the takeoff altitude (truth and estimate);
 - control activity: RMS of the true roll and pitch rate on the straight legs (flying straight at
   constant speed needs none: this is how much the vehicle is jostled to hold the line);
@@ -27,7 +29,11 @@ was sampled (the CSV's ``*_time_s`` columns), however many rows held it:
 - home error: HOME_POSITION minus the true takeoff point as the flight ended (the home it flew
   around), horizontal distance and vertical (+: home above the ground the vehicle stood on);
 - MPC health: the autopilot's totals of QPs not solved (``mpc_solve_failures``) and of steps the PID
-  flew instead (``mpc_fallbacks``), the last values the log received (None if it received none).
+  flew instead (``mpc_fallbacks``), the last values the log received (None if it received none);
+- constraint activity, over the online solver's steps of the flight (DEBUG_FLOAT_ARRAY
+  ``MPC_SOLVES``, :mod:`gcs.solve_stats`): steps heard and missed, the share of steps with each kind
+  of constraint active (``mpc_active_share_<kind>``), the share the fallback flew, solve time p50 and
+  p99 (wall clock: they vary with the machine's load); None without an online solver.
 
 :data:`METRICS` names every key with its label and unit: ``gcs report`` shows them in that order.
 """
@@ -40,7 +46,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightkit.frames import quat_from_euler
-from gcs.csvlog import AXES, HOME_ERROR_COLUMNS, FlightLog
+from gcs.csvlog import AXES, HOME_ERROR_COLUMNS, PATH_ORIGIN_COLUMNS, FlightLog
+from gcs.solve_stats import SHARE_COLUMNS, SOLVE_COLUMNS
 
 TAKEOFF_PHASE = "takeoff"
 LEG_PHASES = ("leg1", "leg2", "leg3", "leg4")
@@ -93,6 +100,12 @@ METRICS: tuple[Metric, ...] = (
     Metric("est_takeoff_settling_time_5pct_s", "takeoff settling time ±5 %, on the estimate (s)"),
     Metric("mpc_solve_failures", "MPC solve failures (QPs not solved, total)", 0),
     Metric("mpc_fallbacks", "MPC fallbacks to the PID (steps, total)", 0),
+    Metric("mpc_solves", "solver steps heard (MPC_SOLVES)", 0),
+    Metric("mpc_solves_missed", "solver steps not heard", 0),
+    *(Metric(column, f"share of solver steps with {kind} active") for kind, column in SHARE_COLUMNS.items()),
+    Metric("mpc_fallback_share", "share of solver steps the fallback flew", 4),
+    Metric("mpc_solve_p50_ms", "solve time p50 (ms, wall clock)"),
+    Metric("mpc_solve_p99_ms", "solve time p99 (ms, wall clock)"),
 )
 """Every key :func:`flight_metrics` writes, in report order."""
 
@@ -131,6 +144,12 @@ def last_count(values: np.ndarray) -> int | None:
     """The last finite value as an integer; None if there is none."""
     v = values[np.isfinite(values)]
     return int(v[-1]) if v.size else None
+
+
+def last_value(values: np.ndarray) -> float | None:
+    """The last finite value; None if there is none."""
+    v = values[np.isfinite(values)]
+    return float(v[-1]) if v.size else None
 
 
 def peak(values: np.ndarray) -> float | None:
@@ -309,7 +328,10 @@ def flight_metrics(log: FlightLog, side_m: float, alt_m: float) -> dict[str, flo
     # roll and pitch rates come in the same message as the true position: the same samples
     rates = values_at(log, truth.rows, ["truth_p_radps", "truth_q_radps"])[legs[truth.rows]]
     tilt_rate = np.linalg.norm(rates[truth_straight], axis=1)
-    est_xte, est_straight = cross_track(est)
+    # the estimate against the path its items were placed on: around the mission's home (home moves
+    # at arming); a log without the columns counts it 0
+    path_origin = np.nan_to_num(values_at(log, est.rows, list(PATH_ORIGIN_COLUMNS)))
+    est_xte, est_straight = cross_track(Samples(est.rows, est.time_s, est.values[:, :2] - path_origin))
     on_legs_est = legs[est.rows]
     across, along = _leg_errors_m(log, est, corners)
     lateral = across[on_legs_est][est_straight]
@@ -378,6 +400,7 @@ def solver_counts(log: FlightLog) -> dict[str, int | None]:
     return {
         "mpc_solve_failures": last_count(log["mpc_solve_failures"]),
         "mpc_fallbacks": last_count(log["mpc_fallbacks"]),
+        **{column: last_value(log[column]) for column in SOLVE_COLUMNS},
     }
 
 

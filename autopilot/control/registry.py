@@ -29,6 +29,7 @@ from autopilot.control.interface import (
     VehicleController,
 )
 from autopilot.control.lqr_position import LqrPositionController
+from autopilot.control.mpc_attitude import AttitudeMpcConfig, AttitudeMpcController
 from autopilot.control.mpc_position import MpcPositionController
 from autopilot.control.mpc_problem import MpcConfig, PreviewController
 from autopilot.control.pid_position import PidPositionConfig, PidPositionController
@@ -122,10 +123,22 @@ def _preview(solver_class: type[PreviewController]) -> Build:
     return build
 
 
+def _build_mpc_att(values: Values, airframe: Airframe, cascade: AttitudeRateCascade) -> ControllerParts:
+    """The PID position loop; the attitude MPC as vehicle level, the PID inner loop its fallback; the
+    reference as long as the MPC's horizon (the PID reads its row 0)."""
+    pid = _pid_position(values, airframe)
+    mpc = AttitudeMpcController(
+        AttitudeMpcConfig.from_values(values), airframe, config_from_values(AllocationConfig, values)
+    )
+    vehicle = Fallback(mpc, cascade)
+    return ControllerParts(pid, vehicle, mpc.reference_shape, solver=vehicle)
+
+
 BUILDS: Mapping[str, ControllerBuild] = {
     "pid": ControllerBuild((PidPositionConfig,), _build_pid),
     "mpc": ControllerBuild((MpcConfig,), _preview(MpcPositionController)),
     "lqr": ControllerBuild((MpcConfig,), _preview(LqrPositionController)),
+    "mpc-att": ControllerBuild((AttitudeMpcConfig,), _build_mpc_att),
 }
 """One entry per name of flightkit.controllers.CONTROLLERS."""
 

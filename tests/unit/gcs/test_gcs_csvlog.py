@@ -10,8 +10,10 @@ import pytest
 
 from flightkit.frames import ned_to_geodetic
 from flightkit.home import GeodeticPoint, Home, home_position_message
+from flightkit.solves import SolveReport, encode
 from flightkit.transport import mavlink
 from gcs.csvlog import COLUMNS, TelemetryCsv, read_flight_csv
+from gcs.metrics import flight_metrics
 from gcs.square import PHASES
 from tests.unit.gcs.gcs_synthetic import HOME, flight_messages
 
@@ -178,3 +180,50 @@ def test_truth_is_around_the_takeoff_point_the_estimate_around_home_and_home_err
     assert (log["est_n_m"][last], log["est_d_m"][last]) == pytest.approx((0.0, -5.0), abs=1e-6)
     error = [log[f"home_error_{a}_m"][last] for a in "ned"]
     assert error == pytest.approx([0.05, 0.0, -0.1], abs=0.01)
+
+
+def test_the_path_origin_is_the_mission_home_around_the_home_that_moved_at_arming(tmp_path: Path) -> None:
+    # GIVEN a mission placed around the home of before arming, and the home set again at arming
+    # 0.11 m south and 0.003 m west of it (the vehicle's estimate moved meanwhile)
+    origin = GeodeticPoint(*HOME)
+    before, at_arming = Home.at(origin, (0.0, 0.0, 0.01)), Home.at(origin, (-0.11, -0.003, 0.03))
+    msgs = [received(home_position_message(before, 0)), truth_at(100_000, origin)]
+    msgs += [received(home_position_message(at_arming, 0))]
+    msgs += [truth_at(200_000, origin), truth_at(300_000, origin)]
+    for told in (True, False):
+        log = TelemetryCsv(tmp_path / "t.csv", PHASES)
+        if told:
+            log.set_path_origin(before)
+        for msg in msgs:
+            log.write(msg)
+        log.close()
+        table = read_flight_csv(tmp_path / "t.csv")
+        last = len(table) - 1
+        # THEN the path origin is the mission's home around the new home; 0 if never told
+        expected = (0.11, 0.003) if told else (0.0, 0.0)
+        assert (table["path_origin_n_m"][last], table["path_origin_e_m"][last]) == pytest.approx(expected)
+
+
+def test_the_solver_steps_heard_so_far_are_tallied_in_each_row_and_the_last_is_the_flights(
+    tmp_path: Path,
+) -> None:
+    # GIVEN 18 steps of mpc-att with the rate bound active in 6, then a message that never arrived, then
+    # 18 more like the first, between estimates at 0.1 and 0.2 s
+    steps = [SolveReport(4000 * k, 3, 2e-4, 5, ("rate",) if k % 3 == 0 else (), True) for k in range(18)]
+    first, lost, last = (received(m) for m in encode(steps * 3, 0))
+    msgs = [received(mavlink.MAVLink_local_position_ned_message(100, 0, 0, 0, 0, 0, 0)), first, last]
+    msgs += [received(mavlink.MAVLink_local_position_ned_message(200, 0, 0, 0, 0, 0, 0))]
+    msgs += [received(mavlink.MAVLink_local_position_ned_message(300, 0, 0, 0, 0, 0, 0))]
+    assert lost.data[1] == 18
+    write(tmp_path / "t.csv", msgs)
+    log = read_flight_csv(tmp_path / "t.csv")
+    last_row = len(log) - 1
+    # THEN the last row holds the tally: 36 heard, 18 missed, rate active in a third
+    assert (log["mpc_solves"][last_row], log["mpc_solves_missed"][last_row]) == (36, 18)
+    assert log["mpc_active_share_rate"][last_row] == pytest.approx(1 / 3)
+    assert log["mpc_solve_p99_ms"][last_row] == pytest.approx(0.2)
+    # AND the flight's metrics read it
+    m = flight_metrics(log, 10.0, 5.0)
+    assert (m["mpc_solves"], m["mpc_active_share_rate"], m["mpc_active_share_motor"]) == pytest.approx(
+        (36, 1 / 3, 0.0)
+    )
