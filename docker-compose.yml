@@ -27,4 +27,4 @@ services:
     depends_on: [autopilot]
     volumes:
       - ./runs:/app/runs
-    command: ["sh", "-c", "gcs fly-square --connect udpin:0.0.0.0:14550 --side 10 --alt 5 --speed 2 --controller ${CONTROLLER:-mpc} --seed ${SEED:-0} --timeout 600 --out /app/runs/compose-$$(date +%Y%m%d-%H%M%S)"]
+    command: ["sh", "-c", "gcs fly-square --connect udpin:127.0.0.1:14550 --side 10 --alt 5 --speed 2 --controller ${CONTROLLER:-mpc} --seed ${SEED:-0} --timeout 600 --out /app/runs/compose-$$(date +%Y%m%d-%H%M%S)"]

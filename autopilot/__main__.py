@@ -1,7 +1,7 @@
 """``autopilot``: EKF + MPC/PID at a fixed rate on simulated time, speaking MAVLink to ground stations.
 
     autopilot --sim 127.0.0.1:4560 --controller NAME --gcs udpout:127.0.0.1:14550
-              --api udpout:127.0.0.1:14540 --sysid 1 --state-dir DIR
+              --api udpout:127.0.0.1:14540 --sysid 1 --state-dir DIR [--signing-key-file FILE]
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from pathlib import Path
 from flightkit.addresses import AddressError, LinkAddress, parse_host_port, parse_link
 from flightkit.cli import OneLineArgumentParser, fail, setup_logging
 from flightkit.controllers import DEFAULT_CONTROLLER, controller_names
+from flightkit.signing import SigningKeyError, is_no_key, read_key_file
 
 
 def _sim_address(text: str) -> LinkAddress:
@@ -36,6 +37,16 @@ def _sysid(text: str) -> int:
     return int(text)
 
 
+def _signing_key(text: str) -> bytes:
+    try:
+        key = read_key_file(Path(text))
+    except SigningKeyError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    if is_no_key(key):
+        raise argparse.ArgumentTypeError(f"signing key file {text}: the all-zero key means no key")
+    return key
+
+
 def build_parser() -> OneLineArgumentParser:
     """The command line of ``autopilot``."""
     p = OneLineArgumentParser(prog="autopilot", description=__doc__.splitlines()[0])
@@ -49,7 +60,10 @@ def build_parser() -> OneLineArgumentParser:
                    help="API link, e.g. for MAVSDK (repeatable; default udpout:127.0.0.1:14540)")
     p.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (default 1)")
     p.add_argument("--state-dir", type=Path, default=Path("autopilot-state"),
-                   help="where parameters and the mission persist (default ./autopilot-state)")
+                   help="where parameters, the mission and the signing key persist "
+                   "(default ./autopilot-state)")
+    p.add_argument("--signing-key-file", dest="signing_key", type=_signing_key, metavar="FILE",
+                   help="MAVLink 2 signing key, 64 hex digits (default: the key in --state-dir, if any)")
     p.add_argument("--verbose", action="store_true", help="debug logging")
     return p
 
@@ -64,7 +78,7 @@ def main(argv: list[str] | None = None) -> None:
 
     try:
         asyncio.run(run(opts))
-    except AddressError as exc:
+    except (AddressError, SigningKeyError) as exc:
         fail("autopilot", str(exc))
     except KeyboardInterrupt:
         pass

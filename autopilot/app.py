@@ -38,6 +38,7 @@ from autopilot.services.mission_protocol import MissionServer
 from autopilot.services.mission_store import MissionStore
 from autopilot.services.offboard import OffboardConfig, OffboardServer
 from autopilot.services.params import ParamServer, ParamStore
+from autopilot.services.signing import SigningService
 from autopilot.services.statustext import StatusText
 from autopilot.services.streams import StreamScheduler
 from autopilot.telemetry import Telemetry
@@ -67,6 +68,9 @@ class Autopilot:
         self.param_server = ParamServer(links, self.params, self.text)
         self.core = FlightCore(self.params.values(), load_airframe())
         self.commander = self.core.commander
+        self.signing = SigningService(
+            links, self.text, opts.state_dir, opts.signing_key, armed=lambda: self.commander.armed
+        )
         self.missions = MissionStore(opts.state_dir)
         self.mission_server = MissionServer(links, self.missions, self.commander, self.text)
         self.commands = CommandServer(links, self.text)
@@ -90,9 +94,20 @@ class Autopilot:
         )
         self.streams.register_commands(self.commands)
         self.params.add_listener(lambda name, value: self.core.apply_parameters(self.params.values(), name))
+        self.params.add_listener(self._on_link_parameter)
+        self._apply_gcs_sysid()
         self.missions.add_listener(MissionType.MISSION, lambda items: self.commander.set_mission(list(items)))
         self.commander.set_mission(list(self.missions.items(MissionType.MISSION)))
         self.core.on_events = self._on_events
+
+    def _on_link_parameter(self, name: str, value: float) -> None:
+        if name in ("SYSID_ENFORCE", "SYSID_MYGCS"):
+            self._apply_gcs_sysid()
+
+    def _apply_gcs_sysid(self) -> None:
+        """SYSID_ENFORCE = 1: the links hear only SYSID_MYGCS (and this system)."""
+        enforced = self.params.get("SYSID_ENFORCE") == 1
+        self.links.gcs_sysid = int(self.params.get("SYSID_MYGCS")) if enforced else None
 
     def _on_events(self, events: list[Event]) -> None:
         for event in events:
@@ -175,6 +190,7 @@ async def run(opts: argparse.Namespace) -> None:
     hil = HilLink(opts.sim, opts.sysid, app, app.on_truth)
     await hil.open()
     heartbeat = asyncio.create_task(app.heartbeat_loop())
+    signing_saves = asyncio.create_task(app.signing.run())
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -187,10 +203,16 @@ async def run(opts: argparse.Namespace) -> None:
         await stop.wait()
     finally:
         heartbeat.cancel()
+        signing_saves.cancel()
         hil.close()
         links.close()
+        app.params.flush()
+        app.signing.close()
         stats = links.stats
+        foreign_hil = hil.link.stats.foreign_dropped if hil.link is not None else 0
         log.info(
-            "stopped at sim time %.2f s: %d frames, %d repeated, %d malformed datagrams dropped",
-            max(hil.time_us, 0) * 1e-6, hil.frames_run, hil.frames_repeated, stats.malformed_dropped,
+            "stopped at sim time %.2f s: %d frames, %d repeated, %d malformed datagrams dropped, "
+            "%d messages refused by signing, %d from other systems (SYSID_ENFORCE), %d HIL datagrams "
+            "not from the plant", max(hil.time_us, 0) * 1e-6, hil.frames_run, hil.frames_repeated,
+            stats.malformed_dropped, stats.signing_rejected, links.foreign_dropped, foreign_hil,
         )

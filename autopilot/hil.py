@@ -8,6 +8,8 @@ with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``; o
 handler do the frame's remaining work (telemetry), while the plant already computes the next frame.
 A re-sent frame (same ``time_usec``) is answered with the same controls and not run again.
 HIL_STATE_QUATERNION (truth) is passed on for relaying only; it never reaches the estimator.
+Datagrams from any address other than ``--sim`` are dropped before they are decoded (counted in
+``link.stats.foreign_dropped``, logged at most every 10 s): only the plant speaks on this link.
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ from typing import Protocol
 from autopilot.hil_samples import gnss_fix, sensor_frame
 from autopilot.topics import BaroSample, GnssFix, ImuSample, MagSample
 from flightkit.addresses import LinkAddress
-from flightkit.transport import MavlinkUdp, mavlink
+from flightkit.ratelimit import RepeatLimiter, with_held_count
+from flightkit.transport import Address, MavlinkUdp, mavlink
 
 log = logging.getLogger("autopilot.hil")
 
@@ -64,6 +67,7 @@ class HilLink:
         self._last_frame_us = -1
         self._last_answer: mavlink.MAVLink_message | None = None
         self._heartbeat_task: asyncio.Task[None] | None = None
+        self._foreign_log = RepeatLimiter(per_window=1, window_s=10.0, max_keys=1)
 
     @property
     def time_us(self) -> int:
@@ -72,7 +76,9 @@ class HilLink:
 
     async def open(self) -> None:
         """Open the socket and start the 1 Hz heartbeat."""
-        self.link = await MavlinkUdp.open(self.sim_address, self.system_id, 1, self._on_message)
+        self.link = await MavlinkUdp.open(
+            self.sim_address, self.system_id, 1, self._on_message, accept_sender=self._from_plant
+        )
         self._heartbeat_task = asyncio.create_task(self._heartbeat_loop())
 
     def close(self) -> None:
@@ -102,6 +108,17 @@ class HilLink:
             if silent_s == PLANT_SILENT_S:
                 what = "no frame yet" if frames == 0 else f"no frame for {silent_s} s"
                 log.warning("waiting for the plant at %s: %s (is sitl running?)", self.sim_address, what)
+
+    def _from_plant(self, sender: Address) -> bool:
+        """True for the ``--sim`` address; anything else is logged (at most every 10 s) and dropped."""
+        if sender == (self.sim_address.host, self.sim_address.port):
+            return True
+        held = self._foreign_log.admit("foreign")
+        if held is not None:
+            plant = f"{self.sim_address.host}:{self.sim_address.port}"
+            text = f"HIL datagram from {sender[0]}:{sender[1]} ignored: the plant is {plant}"
+            log.warning("%s", with_held_count(text, held))
+        return False
 
     def _on_message(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:
         kind = msg.get_type()

@@ -81,7 +81,8 @@ class Telemetry:
         return max(self._record.estimate.state.time_us, 0) // 1000
 
     def sys_status(self) -> M.MAVLink_sys_status_message:
-        """Sensors present / enabled / healthy, the pre-arm bit, and link errors."""
+        """Sensors present / enabled / healthy, the pre-arm bit, and link errors: ``errors_comm`` the
+        malformed datagrams, ``errors_count1`` the messages signing refused."""
         record = self._record
         health = record.health
         healthy = 0
@@ -99,7 +100,8 @@ class Telemetry:
         stats = self.links.stats
         return M.MAVLink_sys_status_message(
             present, present, healthy, 0, 12600, -1, -1,
-            min(int(stats.drop_rate * 10000), 10000), min(stats.malformed_dropped, 65535), 0, 0, 0, 0,
+            min(int(stats.drop_rate * 10000), 10000), min(stats.malformed_dropped, 65535),
+            min(stats.signing_rejected, 65535), 0, 0, 0,
         )
 
     def attitude(self) -> M.MAVLink_attitude_message:

@@ -8,9 +8,14 @@ One :class:`MavlinkUdp` is one UDP socket speaking MAVLink 2 (common dialect):
 
 Every datagram is decoded on its own and may hold several packets: garbage, bad-CRC or truncated
 datagrams are dropped and counted in :attr:`MavlinkUdp.stats`, never raised. A send with nobody
-listening (ICMP port unreachable) is not an error. Encoding helpers come from pymavlink:
-``link.mav.heartbeat_send(...)`` sends at once, or, inside ``with link.batch():``, together with the
-block's other packets in as few datagrams as :data:`MAX_DATAGRAM_BYTES` allows.
+listening (ICMP port unreachable) is not an error. ``accept_sender`` (optional) is asked about every
+datagram's source address before it is decoded: one it refuses is counted and changes nothing (not
+``last_sender``, not a ``udpin`` peer). With a keyed :class:`~flightkit.signing.Signing` the link
+signs what it sends and drops, packet by packet, what signing refuses (counted apart from malformed
+datagrams); only a datagram with at least one message taken makes its sender ``last_sender``.
+Encoding helpers come from pymavlink: ``link.mav.heartbeat_send(...)`` sends at once, or, inside
+``with link.batch():``, together with the block's other packets in as few datagrams as
+:data:`MAX_DATAGRAM_BYTES` allows.
 """
 
 from __future__ import annotations
@@ -27,7 +32,9 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from flightkit.addresses import AddressError, LinkAddress  # noqa: E402
+from flightkit.signing import Signing, VerifyingMAVLink  # noqa: E402
 
+Address = tuple[str, int]
 MessageHandler = Callable[[mavlink.MAVLink_message, "MavlinkUdp"], None]
 
 MAX_DATAGRAM_BYTES = 1400
@@ -42,6 +49,8 @@ class LinkStats:
     messages_received: int = 0
     messages_sent: int = 0
     malformed_dropped: int = 0
+    signing_rejected: int = 0  # well-formed packets refused by signing (unsigned, wrongly signed, replayed)
+    foreign_dropped: int = 0  # datagrams from a source address ``accept_sender`` refused
     send_errors: int = 0
 
     @property
@@ -54,13 +63,22 @@ class MavlinkUdp(asyncio.DatagramProtocol):
     """A MAVLink 2 endpoint on one UDP socket; see the module docstring for the two modes."""
 
     def __init__(
-        self, address: LinkAddress, system_id: int, component_id: int, on_message: MessageHandler | None
+        self,
+        address: LinkAddress,
+        system_id: int,
+        component_id: int,
+        on_message: MessageHandler | None,
+        signing: Signing | None = None,
+        link_id: int = 0,
+        accept_sender: Callable[[Address], bool] | None = None,
     ) -> None:
         self.address = address
         self.stats = LinkStats()
         self.on_message = on_message
-        self.mav = mavlink.MAVLink(self, srcSystem=system_id, srcComponent=component_id)
-        self._decoder = mavlink.MAVLink(None)
+        self.signing = (signing or Signing()).link(link_id)
+        self.mav = VerifyingMAVLink(self, self.signing, srcSystem=system_id, srcComponent=component_id)
+        self._decoder = VerifyingMAVLink(None, self.signing)
+        self._accept_sender = accept_sender
         self._transport: asyncio.DatagramTransport | None = None
         self._queue: asyncio.Queue[mavlink.MAVLink_message] | None = None
         self.peer: tuple[str, int] | None = (
@@ -77,9 +95,14 @@ class MavlinkUdp(asyncio.DatagramProtocol):
         system_id: int = 255,
         component_id: int = 190,
         on_message: MessageHandler | None = None,
+        *,
+        signing: Signing | None = None,
+        link_id: int = 0,
+        accept_sender: Callable[[Address], bool] | None = None,
     ) -> MavlinkUdp:
         """Open the socket. Without ``on_message`` received messages queue up for :meth:`recv`.
 
+        ``signing`` (shared by links that sign with one key; none: never signed) signs with ``link_id``.
         Raises :class:`AddressError` when the local address cannot be bound (for example in use).
         """
         loop = asyncio.get_running_loop()
@@ -89,7 +112,8 @@ class MavlinkUdp(asyncio.DatagramProtocol):
             local = ("127.0.0.1" if address.host.startswith("127.") else "0.0.0.0", 0)
         try:
             _, protocol = await loop.create_datagram_endpoint(
-                lambda: cls(address, system_id, component_id, on_message), local_addr=local
+                lambda: cls(address, system_id, component_id, on_message, signing, link_id, accept_sender),
+                local_addr=local,
             )
         except OSError as exc:
             reason = "port in use" if exc.errno == errno.EADDRINUSE else exc.strerror
@@ -107,12 +131,17 @@ class MavlinkUdp(asyncio.DatagramProtocol):
     def connection_made(self, transport: asyncio.BaseTransport) -> None:  # noqa: D102
         self._transport = transport  # type: ignore[assignment]
 
-    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:  # noqa: D102
+    def datagram_received(self, data: bytes, addr: Address) -> None:  # noqa: D102
         self.stats.datagrams_received += 1
+        if self._accept_sender is not None and not self._accept_sender(addr):
+            self.stats.foreign_dropped += 1
+            return
         messages = self._decode(data)
         if messages is None:
             self.stats.malformed_dropped += 1
             return
+        if not messages:
+            return  # every packet refused by signing
         self.last_sender = addr
         if self.address.mode == "udpin":
             self.peer = addr
@@ -127,26 +156,32 @@ class MavlinkUdp(asyncio.DatagramProtocol):
         self.stats.send_errors += 1  # ICMP refused: nobody listening yet, not an error
 
     def _decode(self, data: bytes) -> list[mavlink.MAVLink_message] | None:
-        """Decode one datagram; None if any part of it is malformed (it is then dropped whole).
+        """Decode one datagram: its messages, without those signing refused (counted); None if any
+        part of it is malformed (it is then dropped whole).
 
         A datagram holds whole packets, so it is cut at each packet's length field and every packet
         goes straight to pymavlink's ``decode`` (CRC, signature, payload), not byte by byte through
         its stream parser.
         """
+        if not data:
+            return None
         messages = []
         decode = self._decoder.decode
+        signing = self.signing
         start, size = 0, len(data)
         while start < size:
             end = _packet_end(data, start)
             if end is None:
                 return None
+            rejected = signing.reject_count
             try:
-                msg = decode(bytearray(data[start:end]))
+                messages.append(decode(bytearray(data[start:end])))
             except mavlink.MAVError:
-                return None
-            messages.append(msg)
+                if signing.reject_count == rejected:
+                    return None
+                self.stats.signing_rejected += 1  # well formed, refused by signing: the others still count
             start = end
-        return messages or None
+        return messages
 
     def write(self, buf: bytes) -> None:
         """Send one encoded packet to the peer (pymavlink calls this from ``mav.send``).

@@ -1,4 +1,5 @@
-"""The everyday commands (status, mission, param, arm/disarm/takeoff/land/rtl), built on :mod:`gcs.client`.
+"""The everyday commands (status, mission, param, arm/disarm/takeoff/land/rtl, signing), built on
+:mod:`gcs.client`.
 
 Each takes an open :class:`Vehicle` and prints what the user needs; failures raise
 :class:`gcs.client.GcsError` for the command line to report.
@@ -11,6 +12,7 @@ import time
 from pathlib import Path
 
 from flightkit.home import home_from_message
+from flightkit.signing import is_no_key
 from gcs.client import GcsError, GcsTimeoutError, MissionItem, Vehicle
 from gcs.client.errors import enum_name
 from gcs.client.modes import FlightMode
@@ -209,3 +211,12 @@ async def rtl(vehicle: Vehicle) -> None:
     """Return to home and land."""
     await vehicle.commands.return_to_launch()
     print("returning to launch")
+
+
+async def signing_setup(vehicle: Vehicle, key: bytes) -> None:
+    """Give the vehicle ``key`` (SETUP_SIGNING; all zero: remove signing) and check that it took it."""
+    await vehicle.signing.setup(key)
+    if is_no_key(key):
+        print("signing removed")
+    else:
+        print("signing key set: use --signing-key-file with it from now on")

@@ -1,5 +1,9 @@
 """The ``gcs`` command line: argument parsing and dispatch; everything it does goes through :mod:`gcs.client`.
 
+Every command that talks to a vehicle takes ``--signing-key-file FILE`` (64 hex digits: what it sends
+is signed, and only HEARTBEAT and RADIO_STATUS are taken unsigned); ``gcs signing setup --key-file F``
+gives the vehicle a key (all zeros: removes it).
+
 Exit status: 0 done, 1 the operation failed (no vehicle, refused, timeout, link lost), 2 bad flags,
 addresses or files, 130 interrupted (Ctrl-C).
 """
@@ -18,6 +22,7 @@ from pathlib import Path
 from flightkit.addresses import AddressError, parse_link
 from flightkit.cli import OneLineArgumentParser, fail, setup_logging
 from flightkit.controllers import controller_names
+from flightkit.signing import SigningKeyError, is_no_key, read_key_file
 from flightkit.transport import mavlink
 from gcs import actions
 from gcs.client import DEFAULT_URL, GcsError, Vehicle
@@ -39,6 +44,22 @@ def link_string(text: str) -> str:
         return str(parse_link(text, default_mode="udpin"))
     except AddressError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def key_file(text: str) -> bytes:
+    """argparse type: a file holding a signing key (64 hex digits; all zeros allowed)."""
+    try:
+        return read_key_file(Path(text))
+    except SigningKeyError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def signing_key_file(text: str) -> bytes:
+    """argparse type: a file holding the signing key to sign with (not the all-zero "no key")."""
+    key = key_file(text)
+    if is_no_key(key):
+        raise argparse.ArgumentTypeError(f"signing key file {text}: the all-zero key means no key")
+    return key
 
 
 def finite(text: str) -> float:
@@ -99,13 +120,21 @@ def build_parser() -> OneLineArgumentParser:
         --wait hold the defaults, so the options may come before or after the action."""
         sub = (within or commands).add_parser(name, help=help_text, description=help_text)
         if connects:
-            connect, wait = (argparse.SUPPRESS,) * 2 if within else (DEFAULT_URL, 10.0)
+            connect, wait, key = (argparse.SUPPRESS,) * 3 if within else (DEFAULT_URL, 10.0, None)
             sub.add_argument("--connect", type=link_string, default=connect, help=f"link ({DEFAULT_URL})")
             sub.add_argument("--wait", type=positive, default=wait, help="wait for the vehicle, s (10)")
+            signing_option(sub, key)
         return sub
+
+    def signing_option(sub: argparse.ArgumentParser, default: object = None) -> None:
+        sub.add_argument(
+            "--signing-key-file", dest="signing_key", type=signing_key_file, default=default, metavar="FILE",
+            help="sign with the MAVLink 2 key in FILE (64 hex digits)",
+        )
 
     fly = command("fly-square", "fly the square mission, log it and compute its metrics", connects=False)
     fly.add_argument("--connect", type=link_string, default=DEFAULT_URL, help=f"link ({DEFAULT_URL})")
+    signing_option(fly)
     fly.add_argument("--side", type=positive, default=10.0, help="side of the square, m (10)")
     fly.add_argument("--alt", type=positive, default=5.0, help="altitude above home, m (5)")
     fly.add_argument("--speed", type=positive, default=2.0, help="ground speed on the legs, m/s (2)")
@@ -147,6 +176,13 @@ def build_parser() -> OneLineArgumentParser:
     command("rtl", "return to launch and land")
     mode = command("mode", "switch flight mode (PX4's names: POSCTL, AUTO.LOITER, AUTO.MISSION, ...)")
     mode.add_argument("name", type=flight_mode, metavar="MODE")
+
+    signing = command("signing", "MAVLink 2 signing: setup --key-file F (64 hex digits; zeros remove it)")
+    signing_actions = signing.add_subparsers(dest="action", required=True, metavar="ACTION")
+    setup = command("setup", "give the vehicle the key in F (SETUP_SIGNING) and check it took it",
+                    within=signing_actions)
+    setup.add_argument("--key-file", dest="new_key", type=key_file, required=True, metavar="F",
+                       help="the new key, 64 hex digits (all zeros: stop signing)")
 
     report = command("report", "compare runs of any controllers and the paper's claims", connects=False)
     report.add_argument("runs", type=Path, nargs="+", metavar="RUN_DIR")
@@ -201,6 +237,8 @@ def _everyday(args: argparse.Namespace) -> Callable[[Vehicle], Awaitable[None]]:
             return actions.land
         case "mode", _:
             return lambda v: actions.set_mode(v, args.name)
+        case "signing", "setup":
+            return lambda v: actions.signing_setup(v, args.new_key)
         case _:
             return actions.rtl
 
@@ -214,7 +252,7 @@ async def _run_connected(args: argparse.Namespace, action: Callable[[Vehicle], A
         if msg.get_type() == "STATUSTEXT":
             texts.append(msg)
 
-    vehicle = await Vehicle.open(args.connect, [keep_text])
+    vehicle = await Vehicle.open(args.connect, [keep_text], signing_key=args.signing_key)
     try:
         await vehicle.wait_heartbeat(args.wait)
         await action(vehicle)
@@ -227,7 +265,10 @@ async def _run_connected(args: argparse.Namespace, action: Callable[[Vehicle], A
 
 def _fly_square(args: argparse.Namespace) -> int:
     flight = (args.side, args.alt, args.speed, args.controller)
-    opts = SquareOptions(args.connect, *flight, args.out, args.timeout, args.seed, start_at_s=args.start_at)
+    opts = SquareOptions(
+        args.connect, *flight, args.out, args.timeout, args.seed, start_at_s=args.start_at,
+        signing_key=args.signing_key,
+    )
     outcome = asyncio.run(fly_and_log(opts, Progress()))
     if outcome.status != EXIT_OK:
         print(f"{PROG} fly-square: error: {outcome.message}", file=sys.stderr)

@@ -63,6 +63,7 @@ class SquareOptions:
     seed: int | None = None
     link_timeout_s: float = 5.0
     start_at_s: int = DEFAULT_START_AT_S
+    signing_key: bytes | None = None
 
 
 async def _wait_home(vehicle: Vehicle) -> Home:
@@ -269,7 +270,7 @@ async def _fly_logged(
 ) -> Outcome:
     """Open the link and fly within the wall-clock timeout; failures become an :class:`Outcome`."""
     try:
-        vehicle = await Vehicle.open(opts.connect, listeners, opts.link_timeout_s)
+        vehicle = await Vehicle.open(opts.connect, listeners, opts.link_timeout_s, opts.signing_key)
     except AddressError as exc:
         return Outcome(EXIT_USAGE, "failed", str(exc))
     try:

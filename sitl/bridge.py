@@ -5,9 +5,14 @@ autopilot's first HEARTBEAT; from then on, for each frame at simulated time t th
 frame's packets in one datagram, waits for the HIL_ACTUATOR_CONTROLS with ``time_usec == t`` (stale
 ones are ignored), re-sends the same bytes after a short wall-clock timeout, and only then advances
 the plant. The loop runs in the receive callback: an answer advances the plant and sends the next
-frame at once, with no task switch in between. A HEARTBEAT from a new address (a restarted
-autopilot) makes that address the peer and gets it the pending frame at once. ``speed`` > 0
-throttles simulated time to ``speed`` × wall time.
+frame at once, with no task switch in between. ``speed`` > 0 throttles simulated time to ``speed`` ×
+wall time.
+
+The plant answers its current peer only, the address whose HEARTBEAT started the loop. Datagrams from
+any other address are dropped before they are decoded (counted, logged at most every 10 s) while the
+peer is live; once the peer has been silent for :data:`PEER_TAKEOVER_SILENCE_S` wall seconds, a
+HEARTBEAT from a new address (an autopilot restarted on another port) makes that address the peer and
+gets it the pending frame at once. So a live autopilot cannot be taken over.
 """
 
 from __future__ import annotations
@@ -18,7 +23,8 @@ import math
 from dataclasses import dataclass
 
 from flightkit.addresses import LinkAddress
-from flightkit.transport import MavlinkUdp, mavlink
+from flightkit.ratelimit import RepeatLimiter, with_held_count
+from flightkit.transport import Address, MavlinkUdp, mavlink
 from sitl.dynamics import MotorCommands
 from sitl.plant import Plant
 
@@ -29,6 +35,9 @@ RESEND_TIMEOUT_S = 0.05
 
 MAX_THROTTLE_LAG_S = 0.25
 """When the plant falls further than this behind ``speed`` × wall time it stops trying to catch up."""
+
+PEER_TAKEOVER_SILENCE_S = 1.0
+"""Wall time the peer must have been silent before another address can become the peer."""
 
 _TIMER_SLACK_S = 1e-3
 """A timer may run a hair before its time; a re-send that is due this soon counts as due."""
@@ -43,6 +52,7 @@ class BridgeStats:
     ignored_answers: int = 0  # stale or duplicate: not for the pending frame
     nan_controls: int = 0
     peer_changes: int = 0
+    foreign_datagrams: int = 0  # from an address other than the live peer: dropped
 
 
 class HilBridge:
@@ -54,9 +64,9 @@ class HilBridge:
         self.resend_timeout_s = resend_timeout_s
         self.stats = BridgeStats()
         self.link: MavlinkUdp | None = None
-        self._peer: tuple[str, int] | None = None
-        self._previous_peer: tuple[str, int] | None = None
-        self._told_two_peers = False
+        self._peer: Address | None = None
+        self._peer_heard_s = 0.0  # loop time of the peer's latest datagram
+        self._foreign_log = RepeatLimiter(per_window=1, window_s=10.0, max_keys=1)
         self._done: asyncio.Future[None] | None = None  # stop() or a failure of the plant
         self._waiting = False  # the pending frame is sent and not answered yet
         self._pending_us = -1
@@ -70,8 +80,10 @@ class HilBridge:
 
     async def open(self, host: str, port: int) -> None:
         """Bind ``host:port``; raises :class:`~flightkit.addresses.AddressError` when it cannot."""
-        self.link = await MavlinkUdp.open(LinkAddress("udpin", host, port), 1, 1, self._on_message)
         self._loop = asyncio.get_running_loop()
+        self.link = await MavlinkUdp.open(
+            LinkAddress("udpin", host, port), 1, 1, self._on_message, accept_sender=self._accepts
+        )
         self._done = self._loop.create_future()
 
     def close(self) -> None:
@@ -105,7 +117,8 @@ class HilBridge:
         return (
             f"sim time {p.time_s:.3f} s, frames {s.frames_answered}, resends {s.resends}, "
             f"ignored answers {s.ignored_answers}, NaN controls {s.nan_controls}, "
-            f"peer changes {s.peer_changes}, malformed datagrams dropped {malformed}, "
+            f"peer changes {s.peer_changes}, foreign datagrams dropped {s.foreign_datagrams}, "
+            f"malformed datagrams dropped {malformed}, "
             f"touchdowns {p.touchdowns}, hard landings {p.hard_landings}"
         )
 
@@ -131,6 +144,7 @@ class HilBridge:
 
     def _send_pending(self) -> None:
         assert self.link is not None and self._loop is not None
+        self.link.peer = self._peer  # the peer only: not whoever (after a silence) spoke last
         self.link.write(self._pending)
         self._sent_s = self._loop.time()
 
@@ -164,30 +178,48 @@ class HilBridge:
 
     # -- receiving ----------------------------------------------------------------------------------
 
+    def _accepts(self, sender: Address) -> bool:
+        """The transport's gate: the peer, or anyone while there is no live peer (checked before decoding)."""
+        assert self._loop is not None
+        now_s = self._loop.time()
+        if sender == self._peer:
+            self._peer_heard_s = now_s
+            return True
+        if self._peer is None or now_s - self._peer_heard_s >= PEER_TAKEOVER_SILENCE_S:
+            return True
+        self.stats.foreign_datagrams += 1
+        held = self._foreign_log.admit("foreign")
+        if held is not None:
+            log.warning("%s", with_held_count(
+                f"ignoring {sender[0]}:{sender[1]}: this plant serves the autopilot at {self._peer[0]}:"
+                f"{self._peer[1]} (one plant serves one autopilot)", held))
+        return False
+
     def _on_message(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:
         kind = msg.get_type()
+        sender = link.last_sender
+        if sender != self._peer:  # no peer yet, or the peer fell silent: only a HEARTBEAT takes over
+            if kind == "HEARTBEAT":
+                self._on_new_peer(msg, sender)
+            return
         if kind == "HIL_ACTUATOR_CONTROLS":
             self._on_actuators(msg)
         elif kind == "HEARTBEAT":
-            self._on_heartbeat(msg, link.last_sender)
+            self.plant.encoder.system_id = msg.get_srcSystem()
 
-    def _on_heartbeat(self, msg: mavlink.MAVLink_heartbeat_message, sender: tuple[str, int] | None) -> None:
+    def _on_new_peer(self, msg: mavlink.MAVLink_heartbeat_message, sender: Address | None) -> None:
+        assert self._loop is not None and sender is not None
         self.plant.encoder.system_id = msg.get_srcSystem()
-        if self._peer is None:
-            self._peer = sender
+        previous, self._peer, self._peer_heard_s = self._peer, sender, self._loop.time()
+        if previous is None:
             log.info("autopilot sysid %d at %s: starting lockstep", msg.get_srcSystem(), sender)
             if not self._stopping:
                 self._start()
-        elif sender != self._peer:
-            self.stats.peer_changes += 1
-            if sender == self._previous_peer and not self._told_two_peers:  # back to the one before
-                self._told_two_peers = True
-                log.warning("two autopilots send to this plant, %s and %s: each takes over at its heartbeat "
-                            "(stop one; one plant serves one autopilot)", self._peer, sender)
-            log.info("new autopilot at %s (was %s): re-sending the pending frame", sender, self._peer)
-            self._previous_peer, self._peer = self._peer, sender
-            if self._waiting:
-                self._send_pending()
+            return
+        self.stats.peer_changes += 1
+        log.info("new autopilot at %s (%s silent): re-sending the pending frame", sender, previous)
+        if self._waiting:
+            self._send_pending()
 
     def _on_actuators(self, msg: mavlink.MAVLink_hil_actuator_controls_message) -> None:
         if not self._waiting or msg.time_usec != self._pending_us:

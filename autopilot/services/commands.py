@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -110,14 +111,17 @@ class CommandServer:
         statustext: StatusText,
         duplicate_window_s: float = 5.0,
         wall_clock: Callable[[], float] = time.monotonic,
+        max_answered: int = 256,
     ) -> None:
         self.handler_errors = 0
         self._links = links
         self._statustext = statustext
         self._duplicate_window_s = duplicate_window_s
         self._wall_clock = wall_clock
+        self._max_answered = max_answered
         self._handlers: dict[int, CommandHandler] = {}
-        self._answered: dict[tuple[MavlinkUdp, int, int, int], _Answered] = {}
+        # (link, sysid, compid, command) -> the first answer, oldest first
+        self._answered: OrderedDict[tuple[MavlinkUdp, int, int, int], _Answered] = OrderedDict()
         links.subscribe("COMMAND_LONG", self._on_command_long)
         links.subscribe("COMMAND_INT", self._on_command_int)
 
@@ -135,18 +139,29 @@ class CommandServer:
         )
         key = (link, request.source_system, request.source_component, request.command)
         now_s = self._wall_clock()
+        self._forget_older_than(now_s - self._duplicate_window_s)
         previous = self._answered.get(key)
-        if (
-            previous is not None
-            and msg.confirmation > previous.confirmation
-            and now_s - previous.wall_s <= self._duplicate_window_s
-        ):
+        if previous is not None and msg.confirmation > previous.confirmation:
             previous.confirmation = msg.confirmation
             logger.debug("%s repeated: answered again", command_name(msg.command))
             self._ack(request, previous.result)
             return
         result = self._execute(request)
         self._answered[key] = _Answered(msg.confirmation, result, now_s)
+        self._answered.move_to_end(key)
+        if len(self._answered) > self._max_answered:
+            self._answered.popitem(last=False)
+
+    @property
+    def answers_kept(self) -> int:
+        """COMMAND_LONG answers kept to recognise retransmissions."""
+        return len(self._answered)
+
+    def _forget_older_than(self, wall_s: float) -> None:
+        """Drop the answers given before ``wall_s`` (the table is in the order they were given)."""
+        answered = self._answered
+        while answered and next(iter(answered.values())).wall_s < wall_s:
+            answered.popitem(last=False)
 
     def _on_command_int(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:
         request = CommandRequest(
@@ -165,10 +180,12 @@ class CommandServer:
                 result = handler(request)
             except Exception:
                 self.handler_errors += 1
-                logger.exception("handler of %s failed", command_name(request.command))
+                if self.handler_errors & (self.handler_errors - 1) == 0:  # 1, 2, 4, 8, ...: no log flood
+                    name = command_name(request.command)
+                    logger.exception("handler of %s failed (%d failures)", name, self.handler_errors)
                 result = CommandResult.failed("internal error")
         if result.reason and result.result != mavlink.MAV_RESULT_ACCEPTED:
-            self._statustext.warning(f"{command_name(request.command)}: {result.reason}")
+            self._statustext.refused(f"{command_name(request.command)}: {result.reason}")
         self._ack(request, result)
         return result
 

@@ -5,6 +5,16 @@ each incoming message to the handlers registered for its type and keeps what the
 SYS_STATUS need: the wall time of the last ground-station HEARTBEAT on each link (GCS-lost failsafe)
 and the malformed-datagram counters summed over links (``errors_comm`` / ``drop_rate_comm``).
 
+The links sign with one :class:`~flightkit.signing.Signing` (:attr:`LinkSet.signing`; link ids 0, 1, …
+in the order the links were given), so they share the key, the timestamp and the replay table. While
+keyed, only a *signed* ground-station HEARTBEAT holds off the link-loss failsafe: an unsigned one is
+taken (the contract lets HEARTBEAT through), but anyone can send that.
+
+With :attr:`LinkSet.gcs_sysid` set (ArduPilot's SYSID_ENFORCE with SYSID_MYGCS), messages from any
+other system are dropped before dispatch (our own system's are kept, RADIO_STATUS from anyone), so
+only that ground station commands the vehicle and feeds the failsafe; counted in
+:attr:`LinkSet.foreign_dropped`.
+
 Messages addressed to another system (``target_system`` neither ours nor 0) are dropped before
 dispatch. ``target_component`` is not checked: this system has one component, and ground stations
 address mission messages to 0, 1 or 190 alike. A handler that raises is logged and counted, never
@@ -20,6 +30,7 @@ from collections import defaultdict
 from collections.abc import Callable, Iterable, Iterator
 
 from flightkit.addresses import LinkAddress
+from flightkit.signing import Signing
 from flightkit.transport import LinkStats, MavlinkUdp, mavlink
 
 logger = logging.getLogger(__name__)
@@ -42,6 +53,10 @@ class LinkSet:
         self.component_id = component_id
         self.links: list[MavlinkUdp] = []
         self.handler_errors = 0  # handler exceptions caught, summed over message types
+        self.signing = Signing()
+        self.gcs_sysid: int | None = None
+        """The only ground station heard (SYSID_ENFORCE on, SYSID_MYGCS); None: every system is heard."""
+        self.foreign_dropped = 0  # messages from other systems while gcs_sysid is set
         self._wall_clock = wall_clock
         self._handlers: dict[str, list[Handler]] = defaultdict(list)
         self._gcs_heartbeat_s: dict[MavlinkUdp, float] = {}
@@ -57,8 +72,11 @@ class LinkSet:
         """Open one :class:`MavlinkUdp` per address (usually ``udpout``); AddressError if one cannot bind."""
         links = cls(system_id, component_id, wall_clock)
         try:
-            for address in addresses:
-                links.links.append(await MavlinkUdp.open(address, system_id, component_id, links._dispatch))
+            for link_id, address in enumerate(addresses):
+                link = await MavlinkUdp.open(
+                    address, system_id, component_id, links._dispatch, signing=links.signing, link_id=link_id
+                )
+                links.links.append(link)
         except BaseException:
             links.close()
             raise
@@ -101,8 +119,13 @@ class LinkSet:
         if target not in (0, self.system_id):
             return
         msg_type = msg.get_type()
+        if self.gcs_sysid is not None and msg.get_srcSystem() not in (self.gcs_sysid, self.system_id):
+            if msg_type != "RADIO_STATUS":
+                self.foreign_dropped += 1
+                return
         if msg_type == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS:
-            self._gcs_heartbeat_s[link] = self._wall_clock()
+            if msg.get_signed() or not self.signing.keyed:
+                self._gcs_heartbeat_s[link] = self._wall_clock()
         for handler in self._handlers.get(msg_type, ()):
             try:
                 handler(msg, link)
@@ -133,5 +156,7 @@ class LinkSet:
             total.messages_received += s.messages_received
             total.messages_sent += s.messages_sent
             total.malformed_dropped += s.malformed_dropped
+            total.signing_rejected += s.signing_rejected
+            total.foreign_dropped += s.foreign_dropped
             total.send_errors += s.send_errors
         return total

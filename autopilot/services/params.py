@@ -3,11 +3,14 @@
 :class:`ParamStore` holds one value per :class:`~autopilot.paramspec.ParamSpec` (from the config
 dataclasses through ``specs_of``), refuses values outside a spec's range or type, tells listeners of
 every change and persists the values that differ from their defaults to ``<state-dir>/params.json``
-(written atomically on every change, read on start).
+(read on start; written atomically 0.3 s after the last change, at most 1 s after the first unsaved
+one, on a thread of its own, as PX4's parameter autosave: a flood of PARAM_SET cannot slow the loop;
+:meth:`ParamStore.flush` at exit).
 
 :class:`ParamServer` answers PARAM_REQUEST_LIST (every PARAM_VALUE, paced, on the requesting link),
 PARAM_REQUEST_READ (by index, or by name when the index is -1) and PARAM_SET (broadcast PARAM_VALUE
 with the new value, or with the unchanged value plus a STATUSTEXT saying why the value was refused).
+A save that fails is broadcast as a STATUSTEXT error; while saves fail, every PARAM_SET also gets it.
 
 Wire encoding of INT32 values: bytewise by default, as PX4 (the integer 3 travels as the float whose
 bits are the int32 3, MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE): MAVSDK and QGroundControl
@@ -31,7 +34,7 @@ from types import MappingProxyType
 
 from autopilot.paramspec import ParamSpec
 from autopilot.services.links import LinkSet
-from autopilot.services.statefile import save_json
+from autopilot.services.statefile import DebouncedSave
 from autopilot.services.statustext import StatusText
 from flightkit.transport import MavlinkUdp, mavlink
 
@@ -39,6 +42,7 @@ logger = logging.getLogger(__name__)
 
 PARAMS_FILE = "params.json"
 ParamListener = Callable[[str, float], None]
+SaveListener = Callable[[str | None], None]
 
 
 class ParamEncoding(Enum):
@@ -99,11 +103,16 @@ class ParamStore:
             raise ValueError(f"duplicate parameter names: {sorted({n for n in names if names.count(n) > 1})}")
         self._values: dict[str, float] = {spec.name: self._typed(spec, spec.default) for spec in self.specs}
         self._listeners: list[ParamListener] = []
+        self._save_listeners: list[SaveListener] = []
         self._path = state_dir / PARAMS_FILE if state_dir is not None else None
         self.save_error: str | None = None
         """Why the last save failed (None: saved, or nowhere to save)."""
+        self._saver: DebouncedSave | None = None
         if self._path is not None:
             self._load()
+            self._saver = DebouncedSave(
+                self._path, "parameters", self._changed_values, self._on_saved, sort_keys=True
+            )
 
     def __len__(self) -> int:
         return len(self.specs)
@@ -131,6 +140,21 @@ class ParamStore:
         """Call ``listener(name, new_value)`` after every change of a value."""
         self._listeners.append(listener)
 
+    def add_save_listener(self, listener: SaveListener) -> None:
+        """Call ``listener(error)`` after every save: None when saved, else the STATUSTEXT saying why not."""
+        self._save_listeners.append(listener)
+
+    @property
+    def saves(self) -> int:
+        """Files written (or tried) since start."""
+        return self._saver.writes if self._saver is not None else 0
+
+    def flush(self) -> None:
+        """Write what is not saved yet, now (blocking), and stop the saving thread: at exit."""
+        if self._saver is not None:
+            self._saver.flush()
+            self._saver.close()
+
     def refusal(self, name: str, value: float) -> str | None:
         """Why ``value`` cannot be set for ``name``, or None if it can."""
         if name not in self._index:
@@ -155,7 +179,8 @@ class ParamStore:
         if typed == self._values[name]:
             return True
         self._values[name] = typed
-        self._save()
+        if self._saver is not None:
+            self._saver.schedule()
         for listener in self._listeners:
             try:
                 listener(name, typed)
@@ -189,12 +214,14 @@ class ParamStore:
             else:
                 self._values[name] = self._typed(self.spec(name), value)
 
-    def _save(self) -> None:
-        """Write the non-default values (:func:`save_json`); why it failed goes into :attr:`save_error`."""
-        if self._path is None:
-            return
-        changed = {s.name: self._values[s.name] for s in self.specs if self._values[s.name] != s.default}
-        self.save_error = save_json(self._path, changed, "parameters", sort_keys=True)
+    def _changed_values(self) -> dict[str, float]:
+        """What the file holds: the values that differ from their defaults."""
+        return {s.name: self._values[s.name] for s in self.specs if self._values[s.name] != s.default}
+
+    def _on_saved(self, error: str | None) -> None:
+        self.save_error = error
+        for listener in self._save_listeners:
+            listener(error)
 
 
 class ParamServer:
@@ -225,6 +252,7 @@ class ParamServer:
         links.subscribe("PARAM_REQUEST_READ", self._on_request_read)
         links.subscribe("PARAM_SET", self._on_set)
         store.add_listener(self._on_change)
+        store.add_save_listener(self._on_saved)
 
     def value_message(self, index: int) -> mavlink.MAVLink_param_value_message:
         """PARAM_VALUE for the parameter at ``index``."""
@@ -265,20 +293,20 @@ class ParamServer:
     def _on_request_read(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:
         if msg.param_index >= 0:
             if msg.param_index >= len(self._store):
-                self._statustext.warning(f"no parameter with index {msg.param_index}", link)
+                self._statustext.refused(f"no parameter with index {msg.param_index}", link)
                 return
             index = msg.param_index
         elif msg.param_id in self._store:
             index = self._store.index(msg.param_id)
         else:
-            self._statustext.warning(f"unknown parameter {msg.param_id}", link)
+            self._statustext.refused(f"unknown parameter {msg.param_id}", link)
             return
         self._links.reply(link, self.value_message(index))
 
     def _on_set(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:
         name = msg.param_id
         if name not in self._store:
-            self._statustext.warning(f"unknown parameter {name}", link)
+            self._statustext.refused(f"unknown parameter {name}", link)
             return
         value = decode_value(self._store.spec(name), msg.param_value)
         reason = self._store.refusal(name, value)
@@ -288,11 +316,15 @@ class ParamServer:
                 self._store.set(name, value)
             finally:
                 self._setting = None
-            if self._store.save_error is not None:
-                self._statustext.send(mavlink.MAV_SEVERITY_ERROR, self._store.save_error, link)
+            if self._store.save_error is not None:  # the disk fails: this value will not last either
+                self._statustext.refused(self._store.save_error, link, mavlink.MAV_SEVERITY_ERROR)
         else:
-            self._statustext.warning(f"refused {reason}", link)
+            self._statustext.refused(f"refused {reason}", link)
         self._links.send(self.value_message(self._store.index(name)))
+
+    def _on_saved(self, error: str | None) -> None:
+        if error is not None:
+            self._statustext.refused(error, severity=mavlink.MAV_SEVERITY_ERROR)
 
     def _on_change(self, name: str, value: float) -> None:
         if name != self._setting:  # changed on board: tell every ground station

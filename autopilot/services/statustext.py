@@ -5,6 +5,10 @@ A text of at most 50 bytes (UTF-8) goes out as one message with ``id`` 0. A long
 bytes (NUL-padded on the wire) marks the end, so a text whose length is a multiple of 50 gets an
 empty closing chunk. Chunks are cut at 50 bytes exactly, as PX4 cuts them, even inside a UTF-8
 character: a shorter chunk would end the text early. Every text is also logged.
+
+Refusals (:meth:`StatusText.refused`: a command or parameter refused, a save that failed) are what a
+sender can repeat at will, so each text (per link) goes out at most three times a second; the next one
+that goes out says how many were held back meanwhile (``flightkit.ratelimit``), and so does the log.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from __future__ import annotations
 import logging
 
 from autopilot.services.links import LinkSet
+from flightkit.ratelimit import RepeatLimiter, with_held_count
 from flightkit.transport import MavlinkUdp, mavlink
 
 logger = logging.getLogger(__name__)
@@ -46,9 +51,10 @@ def split_text(text: str) -> list[bytes]:
 class StatusText:
     """Sends STATUSTEXT on a :class:`LinkSet` (broadcast, or one link)."""
 
-    def __init__(self, links: LinkSet) -> None:
+    def __init__(self, links: LinkSet, repeats: RepeatLimiter | None = None) -> None:
         self._links = links
         self._last_id = 0
+        self.repeats = repeats or RepeatLimiter()
 
     def send(self, severity: int, text: str, link: MavlinkUdp | None = None) -> None:
         """Send ``text`` with MAV_SEVERITY ``severity`` to every link, or only to ``link``."""
@@ -72,3 +78,11 @@ class StatusText:
     def info(self, text: str, link: MavlinkUdp | None = None) -> None:
         """Send ``text`` as MAV_SEVERITY_INFO."""
         self.send(mavlink.MAV_SEVERITY_INFO, text, link)
+
+    def refused(
+        self, text: str, link: MavlinkUdp | None = None, severity: int = mavlink.MAV_SEVERITY_WARNING
+    ) -> None:
+        """Send a refusal (or failure) ``text`` unless the same one went out too often just now."""
+        held = self.repeats.admit((text, link))
+        if held is not None:
+            self.send(severity, with_held_count(text, held), link)

@@ -2,12 +2,14 @@
 
 A :class:`StreamScheduler` holds, per MAVLink message id, a builder (returns the message, a list of
 messages of that id, e.g. one NAMED_VALUE_INT per name, or None when there is nothing to say yet) and a
-rate on simulated time. ``tick(now_us)`` broadcasts every message that is due, together (one datagram
-per link). It answers, through a :class:`CommandServer`:
+rate on simulated time. ``tick(now_us)`` sends every message that is due, together (one datagram per
+link). Every link gets the default rate until it asks for another: rates are per link, as PX4 keeps
+them per MAVLink instance, so one client cannot change what another receives. It answers, through a
+:class:`CommandServer`:
 
 - MAV_CMD_SET_MESSAGE_INTERVAL (511): param1 message id, param2 interval µs (-1 off, 0 default rate);
-  a rate above ``max_rate_hz`` is capped. The rate applies to every link.
-- MAV_CMD_GET_MESSAGE_INTERVAL (510): answered with MESSAGE_INTERVAL (-1 off).
+  a rate above ``max_rate_hz`` is capped. The rate applies to the link the command came on.
+- MAV_CMD_GET_MESSAGE_INTERVAL (510): answered with MESSAGE_INTERVAL (-1 off) for the asking link.
 - MAV_CMD_REQUEST_MESSAGE (512): param1 message id, sent once now (param7 = 2 broadcasts it, else it
   goes to the requester's link).
 - MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES (520): param1 = 1 sends AUTOPILOT_VERSION the same way.
@@ -21,7 +23,7 @@ from __future__ import annotations
 import asyncio
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from autopilot.services.commands import CommandRequest, CommandResult, CommandServer
 from autopilot.services.links import LinkSet
@@ -41,7 +43,8 @@ def _built(builder: MessageBuilder) -> list[mavlink.MAVLink_message]:
 class _Stream:
     builder: MessageBuilder
     default_rate_hz: float
-    schedule: RateSchedule
+    schedule: RateSchedule  # the default rate, for every link without a rate of its own
+    own: dict[MavlinkUdp, RateSchedule] = field(default_factory=dict)  # links that set their rate
 
 
 class StreamScheduler:
@@ -63,36 +66,50 @@ class StreamScheduler:
         self._streams[msg_id] = _Stream(builder, default_rate_hz, RateSchedule(default_rate_hz, self._now_us))
         self._next_due_us = min(self._next_due_us, self._streams[msg_id].schedule.next_us)
 
-    def rate_hz(self, msg_id: int) -> float:
-        """Current rate of ``msg_id`` (Hz, simulated time); 0 if off or unknown."""
+    def rate_hz(self, msg_id: int, link: MavlinkUdp) -> float:
+        """Current rate of ``msg_id`` on ``link`` (Hz, simulated time); 0 if off or unknown."""
         stream = self._streams.get(msg_id)
-        return stream.schedule.rate_hz if stream is not None else 0.0
+        if stream is None:
+            return 0.0
+        return stream.own.get(link, stream.schedule).rate_hz
 
     def tick(self, now_us: int) -> None:
-        """Broadcast every stream due at simulated time ``now_us``, in one datagram per link."""
+        """Send every stream due at simulated time ``now_us``, in one datagram per link."""
         self._now_us = now_us
         if now_us < self._next_due_us:
             return
-        with self._links.batch():
+        links = self._links
+        with links.batch():
             for stream in self._streams.values():
                 if stream.schedule.due(now_us):
-                    for msg in _built(stream.builder):
-                        self._links.send(msg)
-        self._next_due_us = min(stream.schedule.next_us for stream in self._streams.values())
+                    if not stream.own:
+                        for msg in _built(stream.builder):
+                            links.send(msg)
+                    elif followers := [link for link in links.links if link not in stream.own]:
+                        for msg in _built(stream.builder):
+                            for link in followers:
+                                links.reply(link, msg)
+                for link, schedule in stream.own.items():
+                    if schedule.due(now_us):
+                        for msg in _built(stream.builder):
+                            links.reply(link, msg)
+        self._next_due_us = min(self._stream_next_us(stream) for stream in self._streams.values())
 
-    def set_interval(self, msg_id: int, interval_us: float) -> bool:
-        """Set the interval of ``msg_id`` (µs; -1 off, 0 default); False if unknown or invalid."""
+    @staticmethod
+    def _stream_next_us(stream: _Stream) -> float:
+        return min([stream.schedule.next_us, *(s.next_us for s in stream.own.values())])
+
+    def set_interval(self, msg_id: int, interval_us: float, link: MavlinkUdp) -> bool:
+        """Set the interval of ``msg_id`` on ``link`` (µs; -1 off, 0 default); False if unknown or invalid."""
         stream = self._streams.get(msg_id)
         if stream is None or math.isnan(interval_us) or interval_us < -1:
             return False
-        if interval_us == -1:
-            rate_hz = 0.0
-        elif interval_us == 0:
-            rate_hz = stream.default_rate_hz
-        else:
-            rate_hz = min(USEC_PER_S / interval_us, self.max_rate_hz)
-        stream.schedule.set_rate(rate_hz, self._now_us)
-        self._next_due_us = min(self._next_due_us, stream.schedule.next_us)
+        if interval_us == 0:
+            stream.own.pop(link, None)  # back to the default, in step with the other links
+            return True
+        rate_hz = 0.0 if interval_us == -1 else min(USEC_PER_S / interval_us, self.max_rate_hz)
+        stream.own[link] = RateSchedule(rate_hz, self._now_us)
+        self._next_due_us = min(self._next_due_us, stream.own[link].next_us)
         return True
 
     def send_now(self, msg_id: int, link: MavlinkUdp | None = None) -> CommandResult:
@@ -127,7 +144,7 @@ class StreamScheduler:
 
     def _on_set_interval(self, request: CommandRequest) -> CommandResult:
         msg_id = self._msg_id(request.params[0])
-        if msg_id is None or not self.set_interval(msg_id, request.params[1]):
+        if msg_id is None or not self.set_interval(msg_id, request.params[1], request.link):
             return CommandResult.denied()
         return CommandResult.accepted()
 
@@ -135,7 +152,7 @@ class StreamScheduler:
         msg_id = self._msg_id(request.params[0])
         if msg_id is None or msg_id not in self._streams:
             return CommandResult.denied()
-        rate_hz = self.rate_hz(msg_id)
+        rate_hz = self.rate_hz(msg_id, request.link)
         interval_us = round(USEC_PER_S / rate_hz) if rate_hz > 0 else -1
         self._links.reply(request.link, mavlink.MAVLink_message_interval_message(msg_id, interval_us))
         return CommandResult.accepted()

@@ -20,6 +20,7 @@ from gcs.client.errors import (
     MissionRefusedError,
     NoVehicleError,
     ParamError,
+    SigningSetupError,
 )
 from gcs.client.mission import MissionItem
 from gcs.client.modes import FlightMode
@@ -41,6 +42,7 @@ __all__ = [
     "NoVehicleError",
     "Param",
     "ParamError",
+    "SigningSetupError",
     "Subscription",
     "Vehicle",
     "connect",

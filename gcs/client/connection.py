@@ -2,19 +2,28 @@
 
 A :class:`Connection` wraps one :class:`flightkit.transport.MavlinkUdp`. Every packet received goes to
 the listeners (logs), the newest message of each type from the vehicle is kept in :attr:`latest`, and
-:meth:`subscribe` queues chosen types for one waiter. Protocol timeouts and the heartbeat run on the
-wall clock: they are about the link, not about flight.
+:meth:`subscribe` queues chosen types for one waiter, at most :data:`SUBSCRIPTION_QUEUE_MAX` of them:
+a waiter that falls behind loses the oldest (counted in :attr:`Subscription.dropped`), never memory.
+Protocol timeouts and the heartbeat run on the wall clock: they are about the link, not about flight.
+
+With a signing key (:class:`flightkit.signing.Signing`) everything sent is signed and, as on the
+vehicle, only HEARTBEAT and RADIO_STATUS are taken unsigned; a vehicle whose heartbeats come unsigned
+(its key differs, or it has none) is named once in the log.
 """
 
 from __future__ import annotations
 
 import asyncio
+import logging
 import time
 from collections.abc import AsyncIterator, Callable, Iterable
 
 from flightkit.addresses import parse_link
+from flightkit.signing import Signing
 from flightkit.transport import MavlinkUdp, mavlink
 from gcs.client.errors import GcsTimeoutError, LinkLostError, NoVehicleError
+
+log = logging.getLogger("gcs.client")
 
 Listener = Callable[[mavlink.MAVLink_message], None]
 
@@ -22,6 +31,8 @@ DEFAULT_URL = "udpin:0.0.0.0:14550"
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 HEARTBEAT_PERIOD_S = 1.0
+SUBSCRIPTION_QUEUE_MAX = 1000
+"""Messages one subscription holds (ten seconds of its fastest stream, and more than a transfer needs)."""
 _WATCH_PERIOD_S = 0.2
 _LINK_LOST = object()  # put into every subscription's queue when the vehicle's heartbeat stops
 
@@ -29,13 +40,19 @@ _LINK_LOST = object()  # put into every subscription's queue when the vehicle's 
 class Subscription:
     """Messages of the chosen types from the vehicle, queued in arrival order until :meth:`close`."""
 
-    def __init__(self, connection: Connection, types: frozenset[str]) -> None:
+    def __init__(
+        self, connection: Connection, types: frozenset[str], max_queued: int = SUBSCRIPTION_QUEUE_MAX
+    ) -> None:
         self.types = types
+        self.dropped = 0  # the oldest messages dropped because the waiter fell behind
         self._connection = connection
-        self._queue: asyncio.Queue[object] = asyncio.Queue()
+        self._queue: asyncio.Queue[object] = asyncio.Queue(max_queued)
 
     def put(self, item: object) -> None:
-        """Queue a message (or the link-lost marker); called by the connection."""
+        """Queue a message (or the link-lost marker); when full, the oldest goes. Called by the connection."""
+        if self._queue.full():
+            self._queue.get_nowait()
+            self.dropped += 1
         self._queue.put_nowait(item)
 
     async def get(self, timeout_s: float | None = None) -> mavlink.MAVLink_message:
@@ -77,6 +94,7 @@ class Connection:
 
     def __init__(self, link_timeout_s: float, listeners: Iterable[Listener] = ()) -> None:
         self.link: MavlinkUdp  # bound by open()
+        self.signing = Signing()
         self.link_timeout_s = link_timeout_s
         self.vehicle_sysid: int | None = None
         self.vehicle_compid: int = 1
@@ -86,20 +104,28 @@ class Connection:
         self._subscriptions: set[Subscription] = set()
         self._last_heartbeat_s = 0.0
         self._vehicle_heard = asyncio.Event()
+        self._told_unsigned = False
         self._tasks: list[asyncio.Task[None]] = []
 
     @classmethod
     async def open(
-        cls, url: str = DEFAULT_URL, listeners: Iterable[Listener] = (), link_timeout_s: float = 5.0
+        cls,
+        url: str = DEFAULT_URL,
+        listeners: Iterable[Listener] = (),
+        link_timeout_s: float = 5.0,
+        signing_key: bytes | None = None,
     ) -> Connection:
-        """Bind the link (``udpin:``/``udpout:`` string) and start the 1 Hz GCS heartbeat.
+        """Bind the link (``udpin:``/``udpout:`` string) and start the 1 Hz GCS heartbeat; with
+        ``signing_key`` (32 bytes) the link signs.
 
         Raises :class:`flightkit.addresses.AddressError` for a malformed or unbindable address.
         """
         address = parse_link(url, default_mode="udpin")
         connection = cls(link_timeout_s, listeners)
+        connection.signing.set_key(signing_key)
         connection.link = await MavlinkUdp.open(
-            address, GCS_SYSTEM_ID, GCS_COMPONENT_ID, on_message=lambda msg, _link: connection._receive(msg)
+            address, GCS_SYSTEM_ID, GCS_COMPONENT_ID, on_message=lambda msg, _link: connection._receive(msg),
+            signing=connection.signing,
         )
         connection._tasks = [
             asyncio.create_task(connection._heartbeat_loop()),
@@ -175,6 +201,10 @@ class Connection:
                 return
             self._last_heartbeat_s = time.monotonic()
             self.link_lost = False
+            if self.signing.keyed and not msg.get_signed() and not self._told_unsigned:
+                self._told_unsigned = True
+                log.warning("vehicle %d does not sign with this key (another key, or none: "
+                            "gcs signing setup); only its heartbeats are taken", sysid)
         self.latest[msg_type] = msg
         for subscription in self._subscriptions:
             if msg_type in subscription.types:

@@ -66,3 +66,7 @@ class FlightFailedError(GcsError):
 
 class ParamError(GcsError):
     """A parameter that does not exist, or a PARAM_SET the vehicle did not take."""
+
+
+class SigningSetupError(GcsError):
+    """The vehicle did not take a SETUP_SIGNING: refused (``reason``: its STATUSTEXT) or not heard."""

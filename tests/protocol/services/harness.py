@@ -36,9 +36,11 @@ from autopilot.services.mission_items import MissionType
 from autopilot.services.mission_protocol import MissionServer
 from autopilot.services.mission_store import Items, MissionStore
 from autopilot.services.params import ParamServer, ParamStore, decode_value
+from autopilot.services.signing import SigningService
 from autopilot.services.statustext import StatusText
 from autopilot.services.streams import StreamScheduler
 from flightkit.addresses import LinkAddress
+from flightkit.signing import Signing
 from flightkit.transport import MavlinkUdp, mavlink
 
 GCS_SYSID, GCS_COMPID = 255, 190
@@ -152,6 +154,7 @@ class Vehicle:
             lambda: autopilot_version_message(self.param_server.encoding),
         )
         self.streams.register_commands(self.commands)
+        self.signing = SigningService(links, self.statustext, state_dir, None, armed=lambda: self.arm.armed)
         self.sim_time_us = 0
         self._heartbeat_task: asyncio.Task[None] | None = None
 
@@ -203,6 +206,8 @@ class Vehicle:
         self.param_server.close()
         self.mission_server.close()
         self.links.close()
+        self.params.flush()
+        self.signing.close()
 
 
 def waypoint(seq: int, lat_deg: float, lon_deg: float, alt_m: float, **fields: float) -> dict:
@@ -296,9 +301,11 @@ class GroundStation:
         self._pump = asyncio.get_running_loop().create_task(self._run_pump())
 
     @classmethod
-    async def open(cls, port: int = 0) -> GroundStation:
-        """Bind 127.0.0.1:``port`` (0: any free port)."""
-        link = await MavlinkUdp.open(LinkAddress("udpin", "127.0.0.1", port), GCS_SYSID, GCS_COMPID)
+    async def open(cls, port: int = 0, signing_key: bytes | None = None) -> GroundStation:
+        """Bind 127.0.0.1:``port`` (0: any free port); with ``signing_key`` it signs and checks."""
+        link = await MavlinkUdp.open(
+            LinkAddress("udpin", "127.0.0.1", port), GCS_SYSID, GCS_COMPID, signing=Signing(signing_key)
+        )
         return cls(link)
 
     @property

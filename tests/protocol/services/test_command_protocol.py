@@ -130,7 +130,7 @@ def test_set_message_interval_changes_the_rate_on_simulated_time() -> None:
 
             ack = await gcs.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, ATTITUDE, 200_000)  # 5 Hz
             assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
-            assert vehicle.streams.rate_hz(ATTITUDE) == 5.0
+            assert vehicle.streams.rate_hz(ATTITUDE, vehicle.links.links[0]) == 5.0
             assert abs(await _count_after(vehicle, gcs, 2.0) - 10) <= 1
 
             await gcs.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, ATTITUDE, -1)

@@ -103,10 +103,14 @@ def test_a_value_that_cannot_be_saved_is_set_and_the_ground_station_told(tmp_pat
         async with connected(unwritable_state_dir(tmp_path)) as (vehicle, gcs):
             since = len(gcs.log)
             echo = await gcs.param_set("NAV_ACC_RAD", 2.5)
-            await asyncio.sleep(0.05)
-            texts = gcs.texts(since)
             assert echo is not None and value_of(echo) == 2.5 and vehicle.params.get("NAV_ACC_RAD") == 2.5
-            assert any(t.startswith("parameters not saved") for t in texts), texts
+            # the save comes 0.3 s after the change, off the loop; its failure is broadcast
+            warned = await gcs.expect("STATUSTEXT", 2.0, lambda m: m.text.startswith("parameters not saved"))
+            assert warned is not None, gcs.texts(since)
+            # while saves fail, the next PARAM_SET is told at once, with its echo
+            since = len(gcs.log)
+            assert await gcs.param_set("NAV_ACC_RAD", 3.0) is not None
+            assert any(t.startswith("parameters not saved") for t in gcs.texts(since)), gcs.texts(since)
 
     run(scenario)
 
