@@ -46,7 +46,7 @@ def load_signing_file(path: Path) -> tuple[bytes | None, int]:
     """
     try:
         stored = json.loads(path.read_text())
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):  # no file, or no state folder (it cannot be made)
         return None, 0
     except (OSError, ValueError) as exc:
         raise SigningKeyError(f"{path} unreadable ({exc}): {_HOW_TO_GO_ON}") from None

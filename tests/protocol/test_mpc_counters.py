@@ -33,7 +33,7 @@ async def linked_autopilot() -> AsyncIterator[tuple[Autopilot, GroundStation]]:
     gcs = await GroundStation.open()
     links = await LinkSet.open([LinkAddress("udpout", "127.0.0.1", gcs.port)])
     try:
-        yield Autopilot(argparse.Namespace(state_dir=None, controller="mpc"), links), gcs
+        yield Autopilot(argparse.Namespace(state_dir=None, controller="mpc", signing_key=None), links), gcs
     finally:
         links.close()
         gcs.close()

@@ -194,7 +194,7 @@ def test_an_unanswered_frame_is_resent_identically_and_stale_answers_are_ignored
     assert "ignored answers 0" not in summary and "resends 0," not in summary
 
 
-def test_a_restarted_autopilot_on_a_new_port_takes_over(start_sitl) -> None:
+def test_a_restarted_autopilot_on_a_new_port_takes_over_once_the_old_one_is_silent(start_sitl) -> None:
     sitl = start_sitl()
 
     async def scenario() -> None:
@@ -202,9 +202,15 @@ def test_a_restarted_autopilot_on_a_new_port_takes_over(start_sitl) -> None:
         pending, _ = await _lockstep(old, await _next(old), 20)
         old_port = old.local_port
         old.close()  # GIVEN the autopilot dies with a frame pending
-        # WHEN a new one starts on another port and says hello
+        # WHEN a new one starts on another port and says hello at once
         new = await _peer(sitl.port)
         assert new.local_port != old_port
+        # THEN it is not heard while the old one may still be alive (silent less than 1 s)
+        with pytest.raises(TimeoutError):
+            await _next(new, timeout_s=0.5)
+        # WHEN its next heartbeat comes after the old one's silence passed 1 s
+        await asyncio.sleep(0.6)
+        new.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 0)
         resent = await _next(new, timeout_s=1.0)
         # THEN it gets the pending frame and the loop goes on with it
         assert resent.time_usec == pending.time_usec
@@ -217,24 +223,29 @@ def test_a_restarted_autopilot_on_a_new_port_takes_over(start_sitl) -> None:
     assert "peer changes 1," in sitl.wait_for_line("stopped:")
 
 
-def test_two_autopilots_on_one_plant_are_warned_about_once(start_sitl) -> None:
-    sitl = start_sitl()
+def test_a_live_autopilot_cannot_be_taken_over(start_sitl) -> None:
+    sitl = start_sitl("--no-noise")
 
     async def scenario() -> None:
-        # GIVEN two live autopilots that both send heartbeats to the plant, alternately
-        first, second = await _peer(sitl.port), await _peer(sitl.port)
-        for link in (first, second, first, second):
-            link.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 0)
-            await asyncio.sleep(0.1)
-        first.close()
-        second.close()
+        autopilot = await _peer(sitl.port)
+        sensor = await _next(autopilot)
+        # GIVEN another sender that says hello and answers the pending frame with full throttle, armed
+        intruder = await _peer(sitl.port)
+        _answer(intruder, sensor.time_usec, (1.0,) * 4, armed=True)
+        # THEN the autopilot keeps the loop: its (disarmed) answers drive the plant, still on the ground
+        sensor, received = await _lockstep(autopilot, sensor, 250)
+        truth = [m for m in received if m.get_type() == "HIL_STATE_QUATERNION"][-1]
+        assert truth.alt == 488_000
+        # AND the intruder hears nothing
+        assert [m for m in await _drain(intruder, 0.2) if m.get_type() == "HIL_SENSOR"] == []
+        autopilot.close()
+        intruder.close()
 
     asyncio.run(scenario())
-    # THEN the plant says so, once, and counts every take-over
-    assert "two autopilots send to this plant" in sitl.wait_for_line("WARNING")
+    assert "one plant serves one autopilot" in sitl.wait_for_line("WARNING")
     assert sitl.stop() == 0
-    assert "peer changes 5," in sitl.wait_for_line("stopped:")
-    assert sum("two autopilots" in line for line in sitl.lines) == 1
+    summary = sitl.wait_for_line("stopped:")
+    assert "peer changes 0," in summary and "foreign datagrams dropped 2," in summary
 
 
 def test_garbage_datagrams_are_dropped_and_counted_and_the_loop_keeps_running(start_sitl) -> None:
@@ -245,10 +256,9 @@ def test_garbage_datagrams_are_dropped_and_counted_and_the_loop_keeps_running(st
     async def scenario() -> None:
         link = await _peer(sitl.port)
         pending, _ = await _lockstep(link, await _next(link), 5)
-        # WHEN garbage, a truncated packet and a packet with a bad CRC arrive
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as raw:
-            for junk in (b"\x00\x01garbage\xff" * 10, heartbeat[:7], bad_crc):
-                raw.sendto(junk, ("127.0.0.1", sitl.port))
+        # WHEN garbage, a truncated packet and a packet with a bad CRC arrive from the autopilot's port
+        for junk in (b"\x00\x01garbage\xff" * 10, heartbeat[:7], bad_crc):
+            link.write(junk)
         # THEN the plant keeps answering us
         after, _ = await _lockstep(link, pending, 20)
         assert after.time_usec == pending.time_usec + 20 * PERIOD_US
