@@ -140,3 +140,28 @@ class ExternalProcess:
             os.killpg(self.process.pid, signal.SIGKILL)
         if self._pump is not None:
             await asyncio.wait({self._pump}, timeout=2.0)
+
+
+def udp_ports_of(pid: int) -> set[int]:
+    """The local UDP ports the sockets of process ``pid`` are bound to (from /proc: its socket inodes
+    matched against /proc/net/udp)."""
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        with contextlib.suppress(OSError):
+            target = os.readlink(fd)
+            if target.startswith("socket:["):
+                inodes.add(target[len("socket:[") : -1])
+    ports = set()
+    for line in Path(f"/proc/{pid}/net/udp").read_text().splitlines()[1:]:
+        fields = line.split()
+        if fields[9] in inodes:
+            ports.add(int(fields[1].split(":")[1], 16))
+    return ports
+
+
+def rss_bytes(pid: int) -> int:
+    """Resident memory of process ``pid`` (VmRSS), bytes."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) * 1024
+    raise AssertionError(f"no VmRSS for process {pid}")

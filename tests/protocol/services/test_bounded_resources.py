@@ -17,6 +17,7 @@ from autopilot.services.statustext import StatusText
 from flightkit.addresses import LinkAddress
 from flightkit.transport import mavlink
 from gcs.client.statustext import joined_texts
+from tests.packets import packed
 from tests.protocol.services.harness import GroundStation, Vehicle, connected, run
 
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
@@ -24,8 +25,9 @@ ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
 
 
 def command_from(sysid: int, compid: int, command: int, confirmation: int = 0) -> bytes:
-    mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-    return mavlink.MAVLink_command_long_message(1, 1, command, confirmation, 1, 0, 0, 0, 0, 0, 0).pack(mav)
+    """An unsigned COMMAND_LONG (param1 = 1) from ``sysid``/``compid``."""
+    msg = mavlink.MAVLink_command_long_message(1, 1, command, confirmation, 1, 0, 0, 0, 0, 0, 0)
+    return packed(msg, None, sysid=sysid, compid=compid)
 
 
 async def acks(gcs: GroundStation, n: int, timeout_s: float) -> int:

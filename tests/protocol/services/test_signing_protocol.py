@@ -16,31 +16,14 @@ from pathlib import Path
 
 from flightkit.signing import Signing, wall_timestamp
 from flightkit.transport import mavlink
-from tests.protocol.services.harness import GCS_COMPID, GCS_SYSID, GroundStation, Vehicle, connected, run
+from tests.packets import packed, signature_timestamp
+from tests.protocol.services.harness import GCS_SYSID, GroundStation, Vehicle, connected, run
 
 KEY = bytes(range(1, 33))
 OTHER_KEY = bytes([7] * 32)
 NO_KEY = bytes(32)
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
-
-
-def packed(
-    msg: mavlink.MAVLink_message,
-    key: bytes | None,
-    timestamp: int = 0,
-    link_id: int = 0,
-    sysid: int = GCS_SYSID,
-    compid: int = GCS_COMPID,
-) -> bytes:
-    """``msg`` as pymavlink packs it, signed with ``key`` (None: unsigned) at ``timestamp``."""
-    mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-    if key is not None:
-        mav.signing.secret_key = key
-        mav.signing.link_id = link_id
-        mav.signing.timestamp = timestamp or wall_timestamp()
-        mav.signing.sign_outgoing = True
-    return msg.pack(mav)
 
 
 def param_set(value: float) -> mavlink.MAVLink_param_set_message:
@@ -260,7 +243,7 @@ def test_the_key_and_its_timestamp_survive_a_restart_in_a_file_only_the_owner_re
             # THEN it is keyed and signs from the stored timestamp on: max(stored, now)
             heartbeat = await gcs.expect("HEARTBEAT", 1.0)
             assert heartbeat is not None and heartbeat.get_signed()
-            assert int.from_bytes(heartbeat.get_msgbuf()[-12:-6], "little") >= ahead
+            assert signature_timestamp(heartbeat) >= ahead
         finally:
             await vehicle.stop()
             gcs.close()
