@@ -322,5 +322,5 @@ def test_a_hundred_thousand_commands_from_new_sources_in_a_hover_leave_memory_an
     growth_mb = (seen["rss_after"] - seen["rss_before"]) / 2**20
     assert seen["acks"] >= 0.99 * COMMANDS, seen  # the vehicle answered (so handled) them all but a few
     assert growth_mb < 10.0, seen
-    assert seen["deviation_m"] < 0.5 and seen["sim_s"] > 1.0, seen  # hovering alone: ~0.2 m
+    assert seen["deviation_m"] < 0.5 and seen["sim_s"] > 1.0, seen  # measured 0.2-0.25 m
     assert leftover_processes(tmp_path) == []

@@ -11,11 +11,15 @@ A REAL32 parameter (NAV_ACC_RAD) is read: INT32 parameters travel bytewise as PX
 MAVProxy decodes only for MAV_AUTOPILOT_PX4 (docs/mavlink.md, "Parameter encoding"). For the same
 reason MAVProxy's ``mode NAME`` uses ArduCopter's mode numbers (``mode AUTO`` sends 3, which is PX4's
 POSCTL); PX4 modes are set with ``long DO_SET_MODE 1 MAIN SUB`` and the mission with ``long MISSION_START``.
+
+MAVProxy's own signing commands (``signing setup``, ``signing key``, ``signing remove``) are run against
+the autopilot too; the project's client, holding the same key, checks the vehicle's side.
 """
 
 from __future__ import annotations
 
 import asyncio
+import hashlib
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -24,7 +28,7 @@ import pytest
 
 from flightkit.transport import mavlink
 from gcs.client import FlightMode, Vehicle, connect
-from gcs.client.telemetry import VehicleStatus
+from gcs.client.telemetry import VehicleStatus, from_heartbeat
 from launcher.stack import Stack
 from tests.e2e.live import PLANT_HOME, ExternalProcess, first, leftover_processes
 
@@ -114,6 +118,71 @@ def test_mavproxy_loads_lists_waypoints_sets_a_parameter_arms_and_sets_modes(tmp
                 assert not (await status(vehicle, lambda s: not s.armed)).armed
                 assert vehicle.connection.latest["HEARTBEAT"].type == mavlink.MAV_TYPE_QUADROTOR
             assert mavproxy.process is not None and mavproxy.process.returncode is not None
+
+    asyncio.run(scenario())
+    assert leftover_processes(tmp_path) == []
+
+
+def test_mavproxy_signing_setup_key_and_remove_work_with_the_autopilot(tmp_path: Path) -> None:
+    passphrase = "correct-horse-battery-staple"
+    key = hashlib.sha256(passphrase.encode()).digest()  # what MAVProxy makes of a passphrase
+
+    async def nav_acc_rad(vehicle: Vehicle, value: float) -> None:
+        await first(
+            vehicle.telemetry.messages("PARAM_VALUE"),
+            lambda m: m.param_id == "NAV_ACC_RAD" and m.param_value == value,
+            STEP_S, f"NAV_ACC_RAD = {value}",
+        )
+
+    async def scenario() -> None:
+        async with Stack(tmp_path / "run", speed=0) as stack:
+            argv = [str(MAVPROXY), "--master", stack.gcs_url, "--no-state"]
+            async with ExternalProcess(argv, tmp_path / "mavproxy.log", cwd=tmp_path) as mavproxy:
+                await mavproxy.expect(r"Detected vehicle 1:1 on link 0", 30)
+                # MAVProxy's `signing setup` keys the vehicle (SETUP_SIGNING, unsigned: it had no key)
+                await mavproxy.send(f"signing setup {passphrase}")
+                await mavproxy.expect(r"Setup signing key", STEP_S)
+                async with connect(stack.api_url, timeout_s=30, signing_key=key) as vehicle:
+                    await first(vehicle.telemetry.messages("HEARTBEAT"), lambda m: m.get_signed(), STEP_S,
+                                "a heartbeat signed with MAVProxy's key")
+                    # and what MAVProxy now signs is taken
+                    await mavproxy.send("param fetch NAV_ACC_RAD")
+                    await mavproxy.expect(r"NAV_ACC_RAD = 0.5", STEP_S)
+                    await mavproxy.send("param set NAV_ACC_RAD 1.5")
+                    await nav_acc_rad(vehicle, 1.5)
+
+            # a MAVProxy without the key is not obeyed; `signing key` (no SETUP_SIGNING) makes it so
+            async with ExternalProcess(argv, tmp_path / "mavproxy-2.log", cwd=tmp_path) as mavproxy:
+                await mavproxy.expect(r"Detected vehicle 1:1 on link 0", 30)
+                async with connect(stack.api_url, timeout_s=30, signing_key=key) as vehicle:
+                    await vehicle.params.set("COM_DISARM_PRFLT", -1.0)
+                    await first(vehicle.telemetry.health(), lambda h: h.prearm_ok, 60, "pre-arm checks")
+                    since = len(mavproxy.lines)
+                    await mavproxy.send("arm throttle")
+                    await asyncio.sleep(3.0)
+                    assert not any("COMMAND_ACK" in line for line in mavproxy.lines[since:])
+                    assert not from_heartbeat(vehicle.connection.latest["HEARTBEAT"]).armed
+                    await mavproxy.send(f"signing key {passphrase}")
+                    await mavproxy.expect(r"Setup signing key", STEP_S)
+                    await mavproxy.send("arm throttle")
+                    await mavproxy.expect(r"COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED", STEP_S)
+                    await status(vehicle, lambda s: s.armed)
+                    await mavproxy.send("disarm")
+                    await mavproxy.expect(r"COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED", STEP_S)
+                    await status(vehicle, lambda s: not s.armed)
+                    # `signing remove`: a signed all-zero key, and the vehicle stops signing
+                    await mavproxy.send("signing remove")
+                    await mavproxy.expect(r"Removed signing", STEP_S)
+                    await first(
+                        vehicle.telemetry.messages("HEARTBEAT"),
+                        lambda m: not m.get_header().incompat_flags & mavlink.MAVLINK_IFLAG_SIGNED,
+                        STEP_S, "an unsigned heartbeat",
+                    )
+                    await mavproxy.send("param fetch NAV_ACC_RAD")  # unsigned, and answered again
+                    await mavproxy.expect(r"NAV_ACC_RAD = 1.5", STEP_S)
+                    await mavproxy.send("param set NAV_ACC_RAD 3.5")  # (our keyed client: heartbeats only)
+                    await mavproxy.send("param fetch NAV_ACC_RAD")
+                    await mavproxy.expect(r"NAV_ACC_RAD = 3.5", STEP_S)
 
     asyncio.run(scenario())
     assert leftover_processes(tmp_path) == []
