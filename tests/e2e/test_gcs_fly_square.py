@@ -277,10 +277,14 @@ def test_a_parameter_the_vehicle_cannot_save_is_set_with_the_vehicles_warning(tm
 
     async def session() -> None:
         async with Stack(tmp_path / "stack", autopilot_args=state_dir) as stack:
-            # WHEN a parameter is set THEN it is set, and the user reads why it will not last
+            # WHEN a parameter is set THEN it is set (the save follows 0.3 s later, off the loop)
             assert await stack.run_gcs(["param", "set", "NAV_ACC_RAD", "2.5"]) == 0
+            assert "NAV_ACC_RAD = 2.5" in (tmp_path / "stack" / "gcs.log").read_text()
+            await asyncio.sleep(1.0)
+            # AND once that save failed, the next set shows the user why the values will not last
+            assert await stack.run_gcs(["param", "set", "NAV_ACC_RAD", "3"]) == 0
             shown = (tmp_path / "stack" / "gcs.log").read_text()
-            assert "NAV_ACC_RAD = 2.5" in shown and "vehicle error: parameters not saved" in shown
+            assert "NAV_ACC_RAD = 3" in shown and "vehicle error: parameters not saved" in shown
 
     asyncio.run(session())
 

@@ -324,3 +324,36 @@ def test_a_hundred_thousand_commands_from_new_sources_in_a_hover_leave_memory_an
     assert growth_mb < 10.0, seen
     assert seen["deviation_m"] < 0.5 and seen["sim_s"] > 1.0, seen  # measured 0.2-0.25 m
     assert leftover_processes(tmp_path) == []
+
+
+def test_gcs_signing_setup_keys_the_vehicle_and_gcs_commands_sign_with_the_key_file(tmp_path: Path) -> None:
+    key_file, other_file, no_key_file = tmp_path / "key.hex", tmp_path / "other.hex", tmp_path / "zeros.hex"
+    key_file.write_text(KEY.hex())
+    other_file.write_text(OTHER_KEY.hex())
+    no_key_file.write_text("0" * 64)
+    gcs_log = tmp_path / "run" / "gcs.log"
+    signed, signed_otherwise = ["--signing-key-file", str(key_file)], ["--signing-key-file", str(other_file)]
+
+    async def session() -> None:
+        async with Stack(tmp_path / "run", speed=0) as stack:
+            # GIVEN a vehicle without a key WHEN `gcs signing setup --key-file F`
+            assert await stack.run_gcs(["signing", "setup", "--key-file", str(key_file)]) == 0
+            assert "signing key set" in gcs_log.read_text()
+            # THEN gcs commands with --signing-key-file F work, and without it they are not heard
+            assert await stack.run_gcs(["param", "set", "NAV_ACC_RAD", "2", *signed]) == 0
+            assert await stack.run_gcs(["param", "set", "NAV_ACC_RAD", "3"]) == 1
+            assert "does not sign with this key" not in gcs_log.read_text()
+            assert await stack.run_gcs(["param", "get", "NAV_ACC_RAD", *signed_otherwise]) == 1
+            assert "does not sign with this key" in gcs_log.read_text()
+            # an unsigned setup with another key is refused, with the way out in the message
+            assert await stack.run_gcs(["signing", "setup", "--key-file", str(other_file)]) == 1
+            assert "it has a key already: sign the request with --signing-key-file" in gcs_log.read_text()
+            # the all-zero key, signed with the key, removes signing: unsigned commands work again
+            remove = ["signing", "setup", "--key-file", str(no_key_file), *signed]
+            assert await stack.run_gcs(remove) == 0
+            assert "signing removed" in gcs_log.read_text()
+            assert await stack.run_gcs(["param", "get", "NAV_ACC_RAD"]) == 0
+            assert "NAV_ACC_RAD = 2" in gcs_log.read_text()
+
+    asyncio.run(session())
+    assert leftover_processes(tmp_path) == []

@@ -46,3 +46,23 @@ def test_port_in_use_gives_one_line() -> None:
         result = run_command("sitl", "--listen", f"127.0.0.1:{port}")
     assert result.returncode != 0
     assert "in use" in _one_error_line(result.stderr)
+
+
+@pytest.mark.parametrize(
+    ("module", "args", "why"),
+    [
+        ("autopilot", ["--signing-key-file", "/no/such/key"], "No such file"),
+        ("autopilot", ["--signing-key-file", "{short}"], "64 hex digits"),
+        ("autopilot", ["--signing-key-file", "{zeros}"], "all-zero key means no key"),
+        ("gcs", ["status", "--signing-key-file", "{short}"], "64 hex digits"),
+        ("gcs", ["signing", "setup", "--key-file", "/no/such/key"], "No such file"),
+    ],
+)
+def test_a_bad_signing_key_file_gives_one_line(module: str, args: list[str], why: str, tmp_path) -> None:
+    files = {"short": tmp_path / "short.hex", "zeros": tmp_path / "zeros.hex"}
+    files["short"].write_text("abc123")
+    files["zeros"].write_text("0" * 64)
+    result = run_command(module, *(a.format(**{k: str(v) for k, v in files.items()}) for a in args))
+    assert result.returncode == 2
+    line = _one_error_line(result.stderr)
+    assert why in line and "abc123" not in line  # what the file holds is never shown
