@@ -203,7 +203,8 @@ def test_spoofed_hil_traffic_from_a_third_address_changes_nothing(tmp_path: Path
             stop = asyncio.Event()
             spoofer = asyncio.create_task(spoof_hil(stack.sim_port, autopilot.process.pid, stop))
             try:
-                status = await stack.run_gcs(fly_square_args(out, "mpc", "--seed", "0"))
+                # lockstep: the flight does not depend on wall time, so a loaded machine may take long
+                status = await stack.run_gcs(fly_square_args(out, "mpc", "--seed", "0", "--timeout", "600"))
             finally:
                 stop.set()
             return status, await spoofer
