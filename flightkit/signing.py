@@ -86,8 +86,8 @@ def wall_timestamp(wall_clock: Callable[[], float] = time.time) -> int:
 class Signing:
     """The signing state of one process: key, timestamp and replay table (see the module docstring).
 
-    ``new_stream_lag`` (ticks, 60 s) is how far behind our timestamp a stream not heard before may
-    start, as in pymavlink and the MAVLink spec.
+    A stream not heard before may start at most 60 s behind our timestamp (pymavlink's rule, the
+    MAVLink spec's); after that each of its packets must be newer than the last.
     """
 
     def __init__(
