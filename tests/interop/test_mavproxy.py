@@ -178,8 +178,11 @@ def test_mavproxy_signing_setup_key_and_remove_work_with_the_autopilot(tmp_path:
                         lambda m: not m.get_header().incompat_flags & mavlink.MAVLINK_IFLAG_SIGNED,
                         STEP_S, "an unsigned heartbeat",
                     )
+                await asyncio.sleep(0)  # asyncio releases the closed socket's port on the next loop turn
                 async with connect(stack.api_url, timeout_s=30) as vehicle:  # no key, as the vehicle now
-                    await mavproxy.send("param set NAV_ACC_RAD 3.5")  # unsigned, and taken again
+                    await mavproxy.send("param fetch NAV_ACC_RAD")  # unsigned, and answered again
+                    await mavproxy.expect(r"NAV_ACC_RAD = 1.5", STEP_S)
+                    await mavproxy.send("param set NAV_ACC_RAD 3.5")
                     await nav_acc_rad(vehicle, 3.5)
 
     asyncio.run(scenario())
