@@ -31,7 +31,7 @@ services:
     depends_on: [autopilot]
     volumes:
       - ./runs:/app/runs
-    command: ["sh", "-c", "gcs fly-square --connect udpin:0.0.0.0:14550 --side 10 --alt 5 --speed 2 --controller ${CONTROLLER:-mpc} --seed ${SEED:-0} --timeout 600 --out /app/runs/compose-$$(date +%Y%m%d-%H%M%S)"]
+    command: ["sh", "-c", "gcs fly-square --connect udpin:127.0.0.1:14550 --side 10 --alt 5 --speed 2 --controller ${CONTROLLER:-mpc} --seed ${SEED:-0} --timeout 600 --out /app/runs/compose-$$(date +%Y%m%d-%H%M%S)"]
 
   # the campaign profile: a Dask scheduler, two single-threaded workers, and `campaign run` against them
   dask-scheduler:
