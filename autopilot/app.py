@@ -3,6 +3,11 @@
 Everything runs in one asyncio loop. Control, estimation and telemetry are driven by the plant's
 frames (simulated time); the ground-station heartbeat, the data-link timeout and the offboard
 stream's timeout use the wall clock, as a ground station lives in real time.
+
+A restarted plant (its time went back, :class:`autopilot.hil.HilLink`) restarts the flight core
+(:meth:`~autopilot.flight.FlightCore.restart`), the telemetry schedules and the relayed truth; a frame
+that failed reaches the ground stations as a critical STATUSTEXT, held back with a count when it
+repeats (:meth:`~autopilot.services.statustext.StatusText.refused`).
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from autopilot.navigation.config import CONFIG_CLASSES as NAVIGATION_CONFIGS
 from autopilot.navigation.events import (
     ArmedChanged,
     Event,
+    FrameFailed,
     HomeSet,
     ItemReached,
     MissionCurrentChanged,
@@ -126,6 +132,8 @@ class Autopilot:
             if isinstance(event, StatusEvent):
                 self.text.send(int(event.severity), event.text)
                 log.info("%s", event.text)
+            elif isinstance(event, FrameFailed):
+                self.text.refused(event.text, severity=mavlink.MAV_SEVERITY_CRITICAL)
             elif isinstance(event, ItemReached):
                 self.mission_server.item_reached(event.seq)
             elif isinstance(event, MissionCurrentChanged):
@@ -174,6 +182,12 @@ class Autopilot:
     def on_frame_answered(self, time_us: int) -> None:
         """The telemetry streams due now."""
         self.streams.tick(time_us)
+
+    def on_plant_restart(self) -> None:
+        """The plant started over: the flight core, the telemetry schedules and the relayed truth too."""
+        self.core.restart(self.params.values())
+        self.streams.restart()
+        self.telemetry.truth = None
 
     def gcs_link_ok(self) -> bool:
         """True until a ground station that was heard falls silent for COM_DL_LOSS_T (wall clock)."""
@@ -232,6 +246,8 @@ async def run(opts: argparse.Namespace) -> None:
         log.info(
             "stopped at sim time %.2f s: %d frames, %d repeated, %d malformed datagrams dropped, "
             "%d messages refused by signing, %d from other systems (SYSID_ENFORCE), %d HIL datagrams "
-            "not from the plant", max(hil.time_us, 0) * 1e-6, hil.frames_run, hil.frames_repeated,
-            stats.malformed_dropped, stats.signing_rejected, links.foreign_dropped, foreign_hil,
+            "not from the plant, %d plant restarts, %d frames failed, %d telemetry messages not sent",
+            max(hil.time_us, 0) * 1e-6, hil.frames_run, hil.frames_repeated, stats.malformed_dropped,
+            stats.signing_rejected, links.foreign_dropped, foreign_hil, hil.plant_restarts,
+            app.core.record.frame_errors, app.streams.builder_errors,
         )

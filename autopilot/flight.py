@@ -21,6 +21,18 @@ changes (:meth:`FlightCore.apply_parameters`).
 
 Disarmed: motors 0. Armed on the ground (before a launch, after a touchdown): motors at idle and
 the controllers held in reset, so nothing winds up before liftoff.
+
+No stalls. A frame that raises (estimator, commander, controller, allocation: anything in it) is
+still answered, with the failsafe's motors: 0 when disarmed, idle when armed on the ground, and in
+the air the last motor commands a frame computed, held (a zero-order hold: one lost frame is 4 ms the
+vehicle cannot feel). If frames keep failing in the air for :data:`FAILING_FRAMES_TERMINATE_US`, no
+controller flies the vehicle any more: flight termination, as the attitude failure detector's
+(:meth:`~autopilot.navigation.commander.Commander.terminate`: disarmed in the air, motors 0). Each
+failure is counted (:attr:`FlightRecord.frame_errors`; a GPS fix that fails to be placed counts too
+and is dropped), logged with its traceback at the 1st, 2nd, 4th … time, and handed to ``on_events``
+as a :class:`~autopilot.navigation.events.FrameFailed` (the app sends it as a STATUSTEXT held back
+when repeated); the next frame runs as usual. :meth:`FlightCore.restart` starts the estimator, the
+50 Hz schedule, the controllers and the commander over when the plant restarts.
 """
 
 from __future__ import annotations
@@ -45,7 +57,7 @@ from autopilot.navigation.config import (
     NavigationConfig,
     SafetyConfig,
 )
-from autopilot.navigation.events import Event
+from autopilot.navigation.events import Event, FrameFailed, Severity, StatusText
 from autopilot.paramspec import config_from_values, specs_of
 from autopilot.records import EstimateRecord, EstimatorReport, FlightRecord
 from autopilot.topics import (
@@ -73,6 +85,8 @@ _NAVIGATION_PARAMS = {spec.name for cls in (NavigationConfig, LandDetectorConfig
 _SAFETY_PARAMS = {spec.name for cls in SAFETY_CONFIG_CLASSES for spec in specs_of(cls)}
 
 _MOTORS_OFF: Motors = (0.0, 0.0, 0.0, 0.0)
+FAILING_FRAMES_TERMINATE_US = 200_000
+"""Frames failing in the air for this long (simulated µs, 50 frames) end the flight (forced disarm)."""
 
 
 class _FrameEnd(NamedTuple):
@@ -92,9 +106,6 @@ class FlightCore:
 
     def __init__(self, values: Mapping[str, float], airframe: Airframe) -> None:
         self._airframe = airframe
-        ekf_config = config_from_values(EkfConfig, values)
-        self._ekf = NavigationEkf(ekf_config)
-        self._origin = LocalOrigin(ekf_config)
         self.commander = Commander(
             config_from_values(NavigationConfig, values), config_from_values(LandDetectorConfig, values)
         )
@@ -102,6 +113,19 @@ class FlightCore:
         self.on_events: Callable[[list[Event]], None] = lambda events: None
         self._gcs_link_ok = True
         self._offboard_signal_ok = False
+        self._frame_errors = 0
+        self._failing_since_us: int | None = None  # the first of the frames failing in a row now
+        self._start_estimation(values)
+        self._build_controllers(values)
+        self._frame = self._frame_end(0, self._health(self._state))
+        self._record: FlightRecord | None = None
+
+    def _start_estimation(self, values: Mapping[str, float]) -> None:
+        """The estimator, its origin and everything taken from the sensors or computed from the estimate,
+        as before the first frame."""
+        ekf_config = config_from_values(EkfConfig, values)
+        self._ekf = NavigationEkf(ekf_config)
+        self._origin = LocalOrigin(ekf_config)
         self._state = EstimatedState(time_us=0)
         self._reference: ReferenceHorizon | None = None
         self._attitude_sp: AttitudeThrustSetpoint | None = None
@@ -114,9 +138,21 @@ class FlightCore:
         self._last_baro_us = self._last_mag_us = -SENSOR_TIMEOUT_US
         self._position_schedule = RateSchedule(POSITION_RATE_HZ)
         self._flying = False
-        self._build_controllers(values)
+
+    def restart(self, values: Mapping[str, float]) -> None:
+        """The plant restarted (its time went back): the commander disarms and starts over (parameters,
+        mission and fence kept), the estimator, its origin, the sensor timeouts and the 50 Hz schedule
+        start again (EKF parameters as they are now), the controllers are built anew (their counts
+        carried on); the vehicle is ready to fly once the estimator has aligned again. The operator
+        hears of it through ``on_events``."""
+        self.commander.restart()
+        self._start_estimation(values)
+        self._failing_since_us = None
+        self._build_controllers(values, previous=self._controllers)
         self._frame = self._frame_end(0, self._health(self._state))
-        self._record: FlightRecord | None = None
+        self._record = None
+        restarted = StatusText(Severity.WARNING, "Plant restarted: estimator and commander reset")
+        self.on_events([*self.commander.pop_events(), restarted])
 
     # -- inputs -------------------------------------------------------------------------------------
 
@@ -147,12 +183,16 @@ class FlightCore:
         self._battery = battery
 
     def on_gps(self, fix: GnssFix) -> None:
-        """Place a GPS fix in the local frame (once the origin is known) for the next IMU frame."""
+        """Place a GPS fix in the local frame (once the origin is known) for the next IMU frame; a fix
+        that fails to be placed is dropped and counted as a failure (module docstring)."""
         self._last_fix = fix
-        gps = self._origin.on_fix(fix, float(self._state.pos_ned_m[2]))
-        if gps is not None:
-            self._pending_gps = gps
-            self.commander.set_origin(self._origin.point)  # type: ignore[arg-type]  # known once gps is
+        try:
+            gps = self._origin.on_fix(fix, float(self._state.pos_ned_m[2]))
+            if gps is not None:
+                self._pending_gps = gps
+                self.commander.set_origin(self._origin.point)  # type: ignore[arg-type]  # known once gps is
+        except Exception as exc:
+            self._report_failure(fix.time_us, exc, "GPS fix dropped")
 
     def controller(self, name: str) -> FlightController:
         """The built controller ``name`` (KeyError if not registered), for benchmarks and tests that drive
@@ -215,7 +255,15 @@ class FlightCore:
     def on_imu_frame(
         self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None
     ) -> tuple[Motors, bool]:
-        """One 250 Hz frame; the motor commands and whether armed."""
+        """One 250 Hz frame; the motor commands and whether armed. Never raises: a frame that fails is
+        answered with the failsafe's motors (module docstring)."""
+        try:
+            motors = self._run_frame(imu, baro, mag)
+        except Exception as exc:
+            motors = self._failed_frame(imu.time_us, exc)
+        return motors, self.commander.armed
+
+    def _run_frame(self, imu: ImuSample, baro: BaroSample | None, mag: MagSample | None) -> Motors:
         ekf = self._ekf
         ekf.predict(imu)
         gps, self._pending_gps = self._pending_gps, None
@@ -244,7 +292,37 @@ class FlightCore:
                 self._refresh_diagnostics()
         self._frame = self._frame_end(t_us, health)
         self._record = None  # this frame's record is made when first read
-        return self._motors, commander.armed
+        self._failing_since_us = None
+        return self._motors
+
+    def _failed_frame(self, t_us: int, exc: Exception) -> Motors:
+        """The answer to a frame that raised (module docstring), reported."""
+        commander = self.commander
+        if self._failing_since_us is None:
+            self._failing_since_us = t_us
+        if not commander.armed:
+            self._motors, what = _MOTORS_OFF, "off"
+        elif not self._flying:
+            self._motors, what = self._idle_motors, "at idle"
+        elif t_us - self._failing_since_us < FAILING_FRAMES_TERMINATE_US:
+            what = "held"  # self._motors: the last frame's
+        else:
+            commander.terminate()
+            self._motors, self._flying, what = _MOTORS_OFF, False, "off (flight termination)"
+            failing_ms = (t_us - self._failing_since_us) // 1000
+            text = f"Failsafe: frames failing for {failing_ms} ms, flight termination"
+            self.on_events([*commander.pop_events(), StatusText(Severity.CRITICAL, text)])
+        self._record = None
+        self._report_failure(t_us, exc, f"frame failed, motors {what}")
+        return self._motors
+
+    def _report_failure(self, t_us: int, exc: Exception, what: str) -> None:
+        """Count a failure, log it (with the traceback at the 1st, 2nd, 4th … one) and tell the operator."""
+        self._frame_errors += 1
+        n = self._frame_errors
+        if n & (n - 1) == 0:
+            log.error("t=%d us: %s (%d failures so far)", t_us, what, n, exc_info=exc)
+        self.on_events([FrameFailed(f"{what}: {_where(exc)}")])
 
     def _health(self, state: EstimatedState) -> VehicleHealth:
         """What the pre-arm checks and failsafes read now."""
@@ -310,4 +388,17 @@ class FlightCore:
             controller=frame.controller,
             diagnostics=frame.diagnostics,
             battery=self._battery,
+            frame_errors=self._frame_errors,
         )
+
+
+def _where(exc: Exception) -> str:
+    """``TypeName in file.py:function`` of the innermost frame that raised (the same for every repeat of
+    one fault, so repeats are recognised and held back)."""
+    tb = exc.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    if tb is None:
+        return type(exc).__name__
+    code = tb.tb_frame.f_code
+    return f"{type(exc).__name__} in {code.co_filename.rsplit('/', 1)[-1]}:{code.co_name}"

@@ -6,7 +6,10 @@ HIL_GPS into :mod:`autopilot.topics` samples (GPS fixes geodetic, as the receive
 estimator places them in its frame), hands each IMU frame to the flight core and answers it
 with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``; only then does the
 handler do the frame's remaining work (telemetry), while the plant already computes the next frame.
-A re-sent frame (same ``time_usec``) is answered with the same controls and not run again.
+A re-sent frame (same ``time_usec``) is answered with the same controls and not run again. A frame
+whose ``time_usec`` is earlier than the last one means the plant restarted (shared/CONTRACT.md; on
+loopback, datagrams are not reordered): the handler is told (:meth:`FrameHandler.on_plant_restart`:
+disarm, estimator, schedules and commander start over) and the frame runs as the new plant's first.
 HIL_STATE_QUATERNION (truth) is passed on for relaying only; it never reaches the estimator.
 BATTERY_STATUS (the plant's pack monitor) becomes a :class:`~autopilot.topics.BatterySample`.
 Datagrams from any address other than ``--sim`` are dropped before they are decoded (counted in
@@ -50,6 +53,9 @@ class FrameHandler(Protocol):
     def on_battery(self, battery: BatterySample) -> None:
         """The plant's pack reported its numbers."""
 
+    def on_plant_restart(self) -> None:
+        """The plant started over (its time went back); the next frame is its first."""
+
 
 class HilLink:
     """Bridge between the plant's UDP socket and a :class:`FrameHandler`."""
@@ -68,6 +74,7 @@ class HilLink:
         self.link: MavlinkUdp | None = None
         self.frames_run = 0
         self.frames_repeated = 0
+        self.plant_restarts = 0
         self._last_frame_us = -1
         self._last_answer: mavlink.MAVLink_message | None = None
         self._heartbeat_task: asyncio.Task[None] | None = None
@@ -156,7 +163,11 @@ class HilLink:
             link.send(self._last_answer)
             return
         if t_us < self._last_frame_us:
-            log.warning("plant time went back from %d to %d us; following it", self._last_frame_us, t_us)
+            self.plant_restarts += 1
+            log.warning("plant time went back from %d to %d us: the plant restarted; starting over",
+                        self._last_frame_us, t_us)
+            self._last_answer = None
+            self.handler.on_plant_restart()
         self._last_frame_us = t_us
         frame = sensor_frame(msg)
         if frame is None:

@@ -102,6 +102,7 @@ class FlightRecord:
     controller: str  # the flightkit.controllers name CTRL_TYPE selects
     diagnostics: tuple[ControllerDiagnostics, ...]  # every registered controller, in CTRL_TYPE order
     battery: BatterySample | None = None  # the plant's pack, newest reading; None: no battery reports
+    frame_errors: int = 0  # frames (and GPS fixes) that raised since start: answered safe, then went on
 
     def diagnostics_of(self, name: str) -> ControllerDiagnostics:
         """The diagnostics of controller ``name`` (KeyError if it is not registered)."""

@@ -9,6 +9,11 @@ SYS_STATUS and BATTERY_STATUS carry the plant's pack (from BATTERY_STATUS on the
 charge state the autopilot's thresholds give it (BAT_LOW_THR ...); without a pack reporting,
 SYS_STATUS says "unknown" (voltage UINT16_MAX, current and remaining -1) and BATTERY_STATUS is not sent.
 
+A broken estimate (NaN or infinite) never stops a stream: float fields carry NaN (MAVLink's "unknown"),
+integer fields the type's maximum (:mod:`flightkit.mavfields`: INT32_MAX lat/lon/alt, INT16_MAX
+speeds and VFR_HUD heading, UINT16_MAX ``hdg``, throttle and PWM), and a negative variance an
+accuracy of NaN.
+
 NAMED_VALUE_INT carries the solvers' health counters the way PX4 exposes custom debug values:
 ``MPC_FAIL`` (QPs not solved to tolerance) and ``MPC_FALLBK`` (steps a fallback flew instead of the
 solver), both totals over every registered controller since the autopilot started, also across the
@@ -27,6 +32,7 @@ from autopilot.services.streams import MessageBuilder, StreamScheduler
 from autopilot.topics import BatterySample
 from flightkit.frames import euler_from_quat
 from flightkit.home import home_position_message
+from flightkit.mavfields import UINT16_MAX, int16, int32, uint16
 from flightkit.transport import mavlink
 
 M = mavlink
@@ -42,7 +48,6 @@ _CONTROL = (
     | M.MAV_SYS_STATUS_AHRS
 )
 _BATTERY = M.MAV_SYS_STATUS_SENSOR_BATTERY
-_UINT16_UNKNOWN = 65535
 _CELL_FIELDS = 10
 _POSITION_TARGET_MASK = M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 _ATTITUDE_TARGET_MASK = 0  # body rates, thrust and attitude all given
@@ -92,8 +97,9 @@ class Telemetry:
         return max(self._record.estimate.state.time_us, 0) // 1000
 
     def sys_status(self) -> M.MAVLink_sys_status_message:
-        """Sensors present / enabled / healthy, the pre-arm bit, and link errors: ``errors_comm`` the
-        malformed datagrams, ``errors_count1`` the messages signing refused."""
+        """Sensors present / enabled / healthy, the pre-arm bit, and errors: ``errors_comm`` the
+        malformed datagrams, ``errors_count1`` the messages signing refused, ``errors_count2`` the
+        flight core's failed frames."""
         record = self._record
         health = record.health
         healthy = 0
@@ -108,7 +114,7 @@ class Telemetry:
         present = _SENSORS | _CONTROL | M.MAV_SYS_STATUS_PREARM_CHECK
         if self.core.commander.prearm_ok:
             healthy |= M.MAV_SYS_STATUS_PREARM_CHECK
-        voltage_mv, current_ca, remaining_pct = _UINT16_UNKNOWN, -1, -1
+        voltage_mv, current_ca, remaining_pct = UINT16_MAX, -1, -1
         battery = record.battery
         if battery is not None:
             present |= _BATTERY
@@ -119,7 +125,7 @@ class Telemetry:
         return M.MAVLink_sys_status_message(
             present, present, healthy, 0, voltage_mv, current_ca, remaining_pct,
             min(int(stats.drop_rate * 10000), 10000), min(stats.malformed_dropped, 65535),
-            min(stats.signing_rejected, 65535), 0, 0, 0,
+            min(stats.signing_rejected, 65535), min(record.frame_errors, 65535), 0, 0,
         )
 
     def battery_status(self) -> M.MAVLink_battery_status_message | None:
@@ -131,7 +137,7 @@ class Telemetry:
         voltage_mv, current_ca, remaining_pct = _battery_numbers(battery)
         cells = max(battery.cells, 1)
         cell_mv = min(65534, round(voltage_mv / cells))
-        voltages = [cell_mv] * cells + [_UINT16_UNKNOWN] * (_CELL_FIELDS - cells)
+        voltages = [cell_mv] * cells + [UINT16_MAX] * (_CELL_FIELDS - cells)
         consumed = round(battery.consumed_mah) if math.isfinite(battery.consumed_mah) else -1
         return M.MAVLink_battery_status_message(
             0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 32767, voltages, current_ca, consumed, -1,
@@ -175,10 +181,9 @@ class Telemetry:
         v = s.vel_ned_mps
         yaw_deg = math.degrees(euler_from_quat(s.quat_wxyz)[2]) % 360.0
         return M.MAVLink_global_position_int_message(
-            self._time_boot_ms, round(here.lat_deg * 1e7), round(here.lon_deg * 1e7),
-            round(here.alt_m * 1000),
-            round(home.height_above_m(float(s.pos_ned_m[2])) * 1000), round(v[0] * 100), round(v[1] * 100),
-            round(v[2] * 100), round(yaw_deg * 100),
+            self._time_boot_ms, int32(here.lat_deg * 1e7), int32(here.lon_deg * 1e7),
+            int32(here.alt_m * 1000), int32(home.height_above_m(float(s.pos_ned_m[2])) * 1000),
+            int16(v[0] * 100), int16(v[1] * 100), int16(v[2] * 100), uint16(yaw_deg * 100),
         )
 
     def gps_raw_int(self) -> M.MAVLink_gps_raw_int_message | None:
@@ -201,8 +206,8 @@ class Telemetry:
         s = record.estimate.state
         v = s.vel_ned_mps
         ground_speed = math.hypot(v[0], v[1])
-        heading = round(math.degrees(euler_from_quat(s.quat_wxyz)[2]) % 360.0)
-        throttle = round(100 * sum(record.motors) / 4)
+        heading = int16(math.degrees(euler_from_quat(s.quat_wxyz)[2]) % 360.0)
+        throttle = uint16(100 * sum(record.motors) / 4)
         origin = self.core.commander.origin
         alt_amsl = (origin.alt_m if origin else 0.0) - float(s.pos_ned_m[2])
         return M.MAVLink_vfr_hud_message(ground_speed, ground_speed, heading, throttle, alt_amsl, -v[2])
@@ -242,11 +247,14 @@ class Telemetry:
         def ratio(value: float) -> float:
             return value if math.isfinite(value) else 0.0
 
+        def sigma(variance: float) -> float:  # NaN for a negative (broken) variance, not a ValueError
+            return math.sqrt(variance) if variance >= 0.0 else math.nan
+
         return M.MAVLink_estimator_status_message(
             report.time_us, flags, ratio(health.gps_vel.test_ratio),
             ratio(health.gps_pos.test_ratio),
             ratio(health.baro.test_ratio), ratio(health.mag.test_ratio), 0.0, 0.0,
-            math.sqrt(var[0] + var[1]), math.sqrt(var[2]),
+            sigma(var[0] + var[1]), sigma(var[2]),
         )
 
     def attitude_target(self) -> M.MAVLink_attitude_target_message | None:
@@ -275,7 +283,7 @@ class Telemetry:
     def servo_output_raw(self) -> M.MAVLink_servo_output_raw_message:
         """Motor commands as PWM µs (1000 = 0, 2000 = full rotor speed)."""
         record = self._record
-        pwm = [round(_PWM_MIN_US + c * (_PWM_MAX_US - _PWM_MIN_US)) for c in record.motors]
+        pwm = [uint16(_PWM_MIN_US + c * (_PWM_MAX_US - _PWM_MIN_US)) for c in record.motors]
         return M.MAVLink_servo_output_raw_message(record.estimate.state.time_us, 0, *pwm, 0, 0, 0, 0)
 
     def relayed_truth(self) -> M.MAVLink_hil_state_quaternion_message | None:

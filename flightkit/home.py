@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightkit.frames import geodetic_to_ned, ned_to_geodetic
+from flightkit.mavfields import int32
 from flightkit.transport import mavlink
 
 _HOME_QUAT_WXYZ = [1.0, 0.0, 0.0, 0.0]  # HOME_POSITION's surface orientation: level (not used)
@@ -79,9 +80,10 @@ class Home:
 
 
 def home_position_message(home: Home, time_usec: int) -> mavlink.MAVLink_home_position_message:
-    """HOME_POSITION: latitude, longitude (degE7), altitude (mm AMSL) and x/y/z in the local frame."""
+    """HOME_POSITION: latitude, longitude (degE7), altitude (mm AMSL) and x/y/z in the local frame (a
+    home that is not finite: INT32_MAX, NaN, :mod:`flightkit.mavfields`)."""
     return mavlink.MAVLink_home_position_message(
-        round(home.lat_deg * 1e7), round(home.lon_deg * 1e7), round(home.alt_amsl_m * 1000),
+        int32(home.lat_deg * 1e7), int32(home.lon_deg * 1e7), int32(home.alt_amsl_m * 1000),
         home.north_m, home.east_m, home.down_m, _HOME_QUAT_WXYZ, 0.0, 0.0, 0.0, time_usec,
     )
 

@@ -32,6 +32,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from flightkit.addresses import AddressError, LinkAddress  # noqa: E402
+from flightkit.mavfields import fit_float32  # noqa: E402
 from flightkit.signing import Signing, VerifyingMAVLink  # noqa: E402
 
 Address = tuple[str, int]
@@ -218,8 +219,13 @@ class MavlinkUdp(asyncio.DatagramProtocol):
         self._batch, self._batch_bytes = [], 0
 
     def send(self, msg: mavlink.MAVLink_message) -> None:
-        """Encode and send a message built by ``link.mav.<name>_encode(...)``."""
-        self.mav.send(msg)
+        """Encode and send a message built by ``link.mav.<name>_encode(...)``; a float field beyond
+        float32's range goes out as ±inf (:func:`~flightkit.mavfields.fit_float32`), not as an error."""
+        try:
+            self.mav.send(msg)
+        except OverflowError:  # nothing was sent: pymavlink packs before it writes
+            fit_float32(msg)
+            self.mav.send(msg)
 
     async def recv(self, timeout_s: float | None = None) -> mavlink.MAVLink_message:
         """Next received message (only when opened without ``on_message``); TimeoutError on timeout."""

@@ -6,19 +6,14 @@ Each packet is encoded once and kept as bytes, so a re-sent frame is byte-identi
 from __future__ import annotations
 
 from flightkit.frames import GRAVITY_MPS2, Vec3
+from flightkit.mavfields import INT16_MAX, UINT16_MAX, int16
 from flightkit.transport import mavlink
 from sitl.battery import BatteryReading
 from sitl.dynamics import PlantState
 from sitl.sensors.gps import GpsFix
 
 _COG_UNKNOWN = 65535
-_UINT16_UNUSED = 65535
-_INT16_UNKNOWN = 32767
 BATTERY_CELL_FIELDS = 10
-
-
-def _int16(value: float) -> int:
-    return max(-32768, min(32767, round(value)))
 
 
 def _uint16(value: float) -> int:
@@ -72,7 +67,7 @@ class HilEncoder:
             mavlink.MAVLink_hil_gps_message(
                 time_us, fix.fix_type, round(fix.lat_deg * 1e7), round(fix.lon_deg * 1e7),
                 round(fix.alt_m * 1000.0), fix.eph_cm, fix.epv_cm, _uint16(speed_mps * 100.0),
-                _int16(vn * 100.0), _int16(ve * 100.0), _int16(vd * 100.0), cog_cdeg, fix.satellites, 0, 0,
+                int16(vn * 100.0), int16(ve * 100.0), int16(vd * 100.0), cog_cdeg, fix.satellites, 0, 0,
             )
         )
 
@@ -95,9 +90,9 @@ class HilEncoder:
             mavlink.MAVLink_hil_state_quaternion_message(
                 time_us, list(state.quat_wxyz), p, q, r,
                 round(lat_deg * 1e7), round(lon_deg * 1e7), round(alt_m * 1000.0),
-                _int16(vn * 100.0), _int16(ve * 100.0), _int16(vd * 100.0),
+                int16(vn * 100.0), int16(ve * 100.0), int16(vd * 100.0),
                 _uint16(indicated_airspeed_mps * 100.0), _uint16(true_airspeed_mps * 100.0),
-                _int16(fx * mg_per_mps2), _int16(fy * mg_per_mps2), _int16(fz * mg_per_mps2),
+                int16(fx * mg_per_mps2), int16(fy * mg_per_mps2), int16(fz * mg_per_mps2),
             )
         )
 
@@ -106,11 +101,11 @@ class HilEncoder:
         consumed mAh and hJ, remaining %; no temperature. The charge state is left UNDEFINED: the
         autopilot judges it against its own thresholds (BAT_LOW_THR ...)."""
         cell_mv = min(65534, round(reading.voltage_v * 1000.0 / reading.cells))
-        voltages = [cell_mv] * reading.cells + [_UINT16_UNUSED] * (BATTERY_CELL_FIELDS - reading.cells)
+        voltages = [cell_mv] * reading.cells + [UINT16_MAX] * (BATTERY_CELL_FIELDS - reading.cells)
         return self._pack(
             mavlink.MAVLink_battery_status_message(
-                0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, _INT16_UNKNOWN, voltages,
-                _int16(reading.current_a * 100.0), round(reading.consumed_mah),
+                0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, INT16_MAX, voltages,
+                int16(reading.current_a * 100.0), round(reading.consumed_mah),
                 round(reading.energy_consumed_j / 100.0),
                 round(reading.remaining_frac * 100.0), 0, mavlink.MAV_BATTERY_CHARGE_STATE_UNDEFINED,
                 [0, 0, 0, 0], mavlink.MAV_BATTERY_MODE_UNKNOWN, 0,

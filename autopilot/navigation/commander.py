@@ -61,7 +61,17 @@ class Commander:
 
     def __init__(self, config: NavigationConfig, land_config: LandDetectorConfig | None = None) -> None:
         self._config = config
-        self._detector = LandDetector(land_config or LandDetectorConfig())
+        self._safety = SafetyConfig()
+        self._fence_items: tuple[MissionItem, ...] = ()
+        self.offboard_fence_drops = 0
+        """Offboard setpoints dropped because their position is outside the geofence (since start)."""
+        self._start(land_config or LandDetectorConfig(), ())
+
+    def _start(self, land_config: LandDetectorConfig, mission: Sequence[MissionItem]) -> None:
+        """Every state as at start (disarmed, LOITER, no origin or home, timers, latches and monitors
+        new) for the configuration, the fence items and ``mission``."""
+        config = self._config
+        self._detector = LandDetector(land_config)
         self._events: list[Event] = []
         self._queue = ReferenceQueue()
         self._speed_overrides: dict[str, float] = {}
@@ -84,16 +94,25 @@ class Commander:
         self._dt_s = 0.0  # since the previous update
         self._offboard = offboard.OffboardFollower()
         self._offboard_signal = False  # setpoints arrive (COM_OF_LOSS_T, from the health flags)
-        self._safety = SafetyConfig()
         self._battery = BatteryMonitor()
         self._fence = Geofence()
-        self._fence_items: tuple[MissionItem, ...] = ()
+        self._fence.config = self._safety.geofence
         self._fence_breach: Breach | None = None
         self._fence_status = FenceStatus()
-        self.offboard_fence_drops = 0
-        """Offboard setpoints dropped because their position is outside the geofence (since start)."""
         self._fence_drop_told = False  # once per stream
         self._failure_detector = FailureDetector()
+        if mission:
+            self._mission.set_items(list(mission))
+
+    def restart(self) -> None:
+        """Simulated time started over (the plant restarted, shared/CONTRACT.md "HIL link"): disarmed if
+        armed ("Disarmed (plant restarted)"), then every state as at start; the parameters, the mission
+        and the fence items stay (the fence is placed again on the new origin)."""
+        was_armed = self._armed
+        self._start(self._detector.config, self._mission.items)
+        if was_armed:
+            self._events.append(ArmedChanged(False))
+            self._say(Severity.WARNING, "Disarmed (plant restarted)")
 
     # ---- configuration and inputs -------------------------------------------------------------
 
@@ -389,6 +408,12 @@ class Commander:
             return self._refuse("TEMPORARILY_REJECTED", "Disarm refused: in air")
         self._disarm("forced" if force and not landed else "commanded")
         return ACCEPTED
+
+    def terminate(self) -> None:
+        """Flight termination: motors off now, in the air too ("Disarmed (flight termination)"); the
+        failsafe's TERMINATE, and the flight core's answer to frames that keep failing."""
+        if self._armed:
+            self._disarm("flight termination")
 
     def takeoff(self, alt_m: float | None) -> CommandOutcome:
         """Climb to ``alt_m`` above home (None or NaN: MIS_TAKEOFF_ALT), then hold (AUTO.LOITER).
@@ -793,8 +818,8 @@ class Commander:
                 self._enter_rtl()
             elif step.action == FailsafeAction.LAND and self._mode != modes.LAND:
                 self._enter_land()
-            elif step.action == FailsafeAction.TERMINATE and self._armed:
-                self._disarm("flight termination")
+            elif step.action == FailsafeAction.TERMINATE:
+                self.terminate()
 
     def _run_mode(self) -> None:
         t_s = self._t_s

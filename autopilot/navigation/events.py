@@ -1,8 +1,9 @@
 """What the commander tells the outside: command outcomes and events the wiring turns into MAVLink.
 
-Events map to STATUSTEXT (:class:`StatusText`), MISSION_ITEM_REACHED (:class:`ItemReached`),
-MISSION_CURRENT (:class:`MissionCurrentChanged`), an immediate HEARTBEAT (:class:`ModeChanged`,
-:class:`ArmedChanged`) and an immediate HOME_POSITION (:class:`HomeSet`).
+Events map to STATUSTEXT (:class:`StatusText`, and :class:`FrameFailed` held back when repeated),
+MISSION_ITEM_REACHED (:class:`ItemReached`), MISSION_CURRENT (:class:`MissionCurrentChanged`), an
+immediate HEARTBEAT (:class:`ModeChanged`, :class:`ArmedChanged`) and an immediate HOME_POSITION
+(:class:`HomeSet`).
 """
 
 from __future__ import annotations
@@ -53,6 +54,14 @@ class StatusText:
     """A message for the operator (STATUSTEXT)."""
 
     severity: Severity
+    text: str
+
+
+@dataclass(frozen=True)
+class FrameFailed:
+    """A frame (or a sample) of the flight core raised and was answered safe: a STATUSTEXT (critical)
+    that the wiring holds back when the same text repeats (``StatusText.refused``)."""
+
     text: str
 
 

@@ -20,11 +20,11 @@ from dataclasses import dataclass
 
 from autopilot.services.links import LinkSet
 from autopilot.services.statustext import StatusText
+from flightkit.mavfields import INT32_MAX  # COMMAND_INT x/y "not set"
 from flightkit.transport import MavlinkUdp, mavlink
 
 logger = logging.getLogger(__name__)
 
-INT32_MAX = 2**31 - 1  # COMMAND_INT x/y "not set"
 
 
 @dataclass(frozen=True)

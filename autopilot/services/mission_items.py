@@ -32,9 +32,9 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 from autopilot.topics import MissionItem
+from flightkit.mavfields import INT32_MAX  # MISSION_ITEM_INT x/y "not given"
 from flightkit.transport import mavlink
 
-INT32_MAX = 2**31 - 1  # MISSION_ITEM_INT x/y "not given"
 ALT_RANGE_M = (-1000.0, 10000.0)  # accepted altitudes (relative or AMSL)
 MAX_RADIUS_M = 1e6
 

@@ -29,11 +29,11 @@ from autopilot.services.mission_items import (
 from autopilot.services.mission_store import MissionStore
 from autopilot.services.statustext import StatusText
 from autopilot.topics import MissionItem
+from flightkit.mavfields import UINT16_MAX
 from flightkit.transport import MavlinkUdp, mavlink
 
 logger = logging.getLogger(__name__)
 
-UINT16_MAX = 0xFFFF
 MISSION_MODE_ACTIVE, MISSION_MODE_SUSPENDED = 1, 2  # MISSION_CURRENT.mission_mode
 
 

@@ -16,11 +16,17 @@ them per MAVLink instance, so one client cannot change what another receives. It
 
 A message id without a builder is DENIED; a builder with nothing to send yet is TEMPORARILY_REJECTED.
 Requested messages follow their COMMAND_ACK.
+
+A builder that raises (or builds a message that cannot be packed) costs that message only: the other
+streams of the tick go out, the error is counted in :attr:`StreamScheduler.builder_errors` and logged
+with its traceback at the 1st, 2nd, 4th, 8th … time. :meth:`StreamScheduler.restart` makes every
+schedule due again when simulated time starts over (a restarted plant).
 """
 
 from __future__ import annotations
 
 import asyncio
+import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,6 +35,8 @@ from autopilot.services.commands import CommandRequest, CommandResult, CommandSe
 from autopilot.services.links import LinkSet
 from flightkit.simclock import USEC_PER_S, RateSchedule
 from flightkit.transport import MavlinkUdp, mavlink
+
+logger = logging.getLogger(__name__)
 
 MessageBuilder = Callable[[], mavlink.MAVLink_message | list[mavlink.MAVLink_message] | None]
 
@@ -56,6 +64,8 @@ class StreamScheduler:
         self._streams: dict[int, _Stream] = {}
         self._now_us = 0
         self._next_due_us = float("inf")  # the earliest next_us of all streams
+        self.builder_errors = 0
+        """Builders that raised, or built what could not be sent, since start."""
 
     def add(self, msg_id: int, builder: MessageBuilder, default_rate_hz: float = 0.0) -> None:
         """Stream ``msg_id`` at ``default_rate_hz`` (0: only on request) from ``builder``."""
@@ -78,22 +88,41 @@ class StreamScheduler:
         self._now_us = now_us
         if now_us < self._next_due_us:
             return
-        links = self._links
-        with links.batch():
-            for stream in self._streams.values():
-                if stream.schedule.due(now_us):
-                    if not stream.own:
-                        for msg in _built(stream.builder):
-                            links.send(msg)
-                    elif followers := [link for link in links.links if link not in stream.own]:
-                        for msg in _built(stream.builder):
-                            for link in followers:
-                                links.reply(link, msg)
-                for link, schedule in stream.own.items():
-                    if schedule.due(now_us):
-                        for msg in _built(stream.builder):
-                            links.reply(link, msg)
+        with self._links.batch():
+            for msg_id, stream in self._streams.items():
+                try:
+                    self._send_due(stream, now_us)
+                except Exception:
+                    self.builder_errors += 1
+                    if self.builder_errors & (self.builder_errors - 1) == 0:  # 1, 2, 4, 8, ...: no log flood
+                        name = mavlink.mavlink_map[msg_id].msgname
+                        logger.exception("%s not sent (%d stream errors)", name, self.builder_errors)
         self._next_due_us = min(self._stream_next_us(stream) for stream in self._streams.values())
+
+    def _send_due(self, stream: _Stream, now_us: int) -> None:
+        """Send ``stream`` to the links it is due on at ``now_us``."""
+        links = self._links
+        if stream.schedule.due(now_us):
+            if not stream.own:
+                for msg in _built(stream.builder):
+                    links.send(msg)
+            elif followers := [link for link in links.links if link not in stream.own]:
+                for msg in _built(stream.builder):
+                    for link in followers:
+                        links.reply(link, msg)
+        for link, schedule in stream.own.items():
+            if schedule.due(now_us):
+                for msg in _built(stream.builder):
+                    links.reply(link, msg)
+
+    def restart(self) -> None:
+        """Simulated time starts over (a restarted plant): every stream, on every link, is due at the next
+        tick and keeps its rate."""
+        self._now_us = 0
+        for stream in self._streams.values():
+            for schedule in (stream.schedule, *stream.own.values()):
+                schedule.set_rate(schedule.rate_hz, 0)
+        self._next_due_us = min((self._stream_next_us(s) for s in self._streams.values()), default=math.inf)
 
     @staticmethod
     def _stream_next_us(stream: _Stream) -> float:
