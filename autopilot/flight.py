@@ -40,6 +40,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import NamedTuple
 
 from autopilot.control.inner_loop import Motors
@@ -86,7 +87,7 @@ _SAFETY_PARAMS = {spec.name for cls in SAFETY_CONFIG_CLASSES for spec in specs_o
 
 _MOTORS_OFF: Motors = (0.0, 0.0, 0.0, 0.0)
 FAILING_FRAMES_TERMINATE_US = 200_000
-"""Frames failing in the air for this long (simulated µs, 50 frames) end the flight (forced disarm)."""
+"""Frames failing in a row in the air for this long (simulated µs, 50 frames) end in flight termination."""
 
 
 class _FrameEnd(NamedTuple):
@@ -401,4 +402,4 @@ def _where(exc: Exception) -> str:
     if tb is None:
         return type(exc).__name__
     code = tb.tb_frame.f_code
-    return f"{type(exc).__name__} in {code.co_filename.rsplit('/', 1)[-1]}:{code.co_name}"
+    return f"{type(exc).__name__} in {Path(code.co_filename).name}:{code.co_name}"

@@ -6,7 +6,9 @@ HIL_GPS into :mod:`autopilot.topics` samples (GPS fixes geodetic, as the receive
 estimator places them in its frame), hands each IMU frame to the flight core and answers it
 with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``; only then does the
 handler do the frame's remaining work (telemetry), while the plant already computes the next frame.
-A re-sent frame (same ``time_usec``) is answered with the same controls and not run again. A frame
+A re-sent frame (same ``time_usec``) is answered with the same controls and not run again, and the
+HIL_GPS re-sent with it (a fix with the ``time_usec`` of the last one) is not taken twice: what the
+estimator sees does not depend on the plant's wall-clock resends. A frame
 whose ``time_usec`` is earlier than the last one means the plant restarted (shared/CONTRACT.md; on
 loopback, datagrams are not reordered): the handler is told (:meth:`FrameHandler.on_plant_restart`:
 disarm, estimator, schedules and commander start over) and the frame runs as the new plant's first.
@@ -76,6 +78,7 @@ class HilLink:
         self.frames_repeated = 0
         self.plant_restarts = 0
         self._last_frame_us = -1
+        self._last_fix_us = -1
         self._last_answer: mavlink.MAVLink_message | None = None
         self._heartbeat_task: asyncio.Task[None] | None = None
         self._foreign_log = RepeatLimiter(per_window=1, window_s=10.0, max_keys=1)
@@ -154,6 +157,9 @@ class HilLink:
             self.handler.on_battery(battery_sample(msg, max(self._last_frame_us, 0)))
 
     def _on_gps(self, msg: mavlink.MAVLink_hil_gps_message) -> None:
+        if msg.time_usec == self._last_fix_us:  # the fix again, in the datagram of a re-sent frame
+            return
+        self._last_fix_us = msg.time_usec
         self.handler.on_gps(gnss_fix(msg))
 
     def _on_sensor(self, msg: mavlink.MAVLink_hil_sensor_message, link: MavlinkUdp) -> None:
