@@ -3,6 +3,11 @@
 Everything runs in one asyncio loop. Control, estimation and telemetry are driven by the plant's
 frames (simulated time); the ground-station heartbeat, the data-link timeout and the offboard
 stream's timeout use the wall clock, as a ground station lives in real time.
+
+A restarted plant (its time went back, :class:`autopilot.hil.HilLink`) restarts the flight core
+(:meth:`~autopilot.flight.FlightCore.restart`), the telemetry schedules and the relayed truth; a frame
+that failed reaches the ground stations as a critical STATUSTEXT, held back with a count when it
+repeats (:meth:`~autopilot.services.statustext.StatusText.refused`).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from autopilot.navigation.config import CONFIG_CLASSES as NAVIGATION_CONFIGS
 from autopilot.navigation.events import (
     ArmedChanged,
     Event,
+    FrameFailed,
     HomeSet,
     ItemReached,
     MissionCurrentChanged,
@@ -41,6 +47,7 @@ from autopilot.services.mission_protocol import MissionServer
 from autopilot.services.mission_store import MissionStore
 from autopilot.services.offboard import OffboardConfig, OffboardServer
 from autopilot.services.params import ParamServer, ParamStore
+from autopilot.services.signing import SigningService
 from autopilot.services.statustext import StatusText
 from autopilot.services.streams import StreamScheduler
 from autopilot.telemetry import Telemetry
@@ -74,6 +81,9 @@ class Autopilot:
         self.param_server = ParamServer(links, self.params, self.text)
         self.core = FlightCore(self.params.values(), load_airframe())
         self.commander = self.core.commander
+        self.signing = SigningService(
+            links, self.text, opts.state_dir, opts.signing_key, armed=lambda: self.commander.armed
+        )
         self.missions = MissionStore(opts.state_dir)
         self.mission_server = MissionServer(links, self.missions, self.commander, self.text)
         self.commands = CommandServer(links, self.text)
@@ -114,17 +124,30 @@ class Autopilot:
         )
         self.streams.register_commands(self.commands)
         self.params.add_listener(lambda name, value: self.core.apply_parameters(self.params.values(), name))
+        self.params.add_listener(self._on_link_parameter)
+        self._apply_gcs_sysid()
         self.missions.add_listener(MissionType.MISSION, lambda items: self.commander.set_mission(list(items)))
         self.commander.set_mission(list(self.missions.items(MissionType.MISSION)))
         self.missions.add_listener(MissionType.FENCE, self.commander.set_fence)
         self.commander.set_fence(self.missions.items(MissionType.FENCE))
         self.core.on_events = self._on_events
 
+    def _on_link_parameter(self, name: str, value: float) -> None:
+        if name in ("SYSID_ENFORCE", "SYSID_MYGCS"):
+            self._apply_gcs_sysid()
+
+    def _apply_gcs_sysid(self) -> None:
+        """SYSID_ENFORCE = 1: the links hear only SYSID_MYGCS (and this system)."""
+        enforced = self.params.get("SYSID_ENFORCE") == 1
+        self.links.gcs_sysid = int(self.params.get("SYSID_MYGCS")) if enforced else None
+
     def _on_events(self, events: list[Event]) -> None:
         for event in events:
             if isinstance(event, StatusEvent):
                 self.text.send(int(event.severity), event.text)
                 log.info("%s", event.text)
+            elif isinstance(event, FrameFailed):
+                self.text.refused(event.text, severity=mavlink.MAV_SEVERITY_CRITICAL)
             elif isinstance(event, ItemReached):
                 self.mission_server.item_reached(event.seq)
             elif isinstance(event, MissionCurrentChanged):
@@ -174,6 +197,12 @@ class Autopilot:
         """The telemetry streams due now."""
         self.streams.tick(time_us)
 
+    def on_plant_restart(self) -> None:
+        """The plant started over: the flight core, the telemetry schedules and the relayed truth too."""
+        self.core.restart(self.params.values())
+        self.streams.restart()
+        self.telemetry.truth = None
+
     def gcs_link_ok(self) -> bool:
         """True until a ground station that was heard falls silent for COM_DL_LOSS_T (wall clock)."""
         age_s = self.links.gcs_heartbeat_age_s()
@@ -208,6 +237,7 @@ async def run(opts: argparse.Namespace) -> None:
     await hil.open()
     app.plant = hil
     heartbeat = asyncio.create_task(app.heartbeat_loop())
+    signing_saves = asyncio.create_task(app.signing.run())
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -220,10 +250,18 @@ async def run(opts: argparse.Namespace) -> None:
         await stop.wait()
     finally:
         heartbeat.cancel()
+        signing_saves.cancel()
         hil.close()
         links.close()
+        app.params.flush()
+        app.signing.close()
         stats = links.stats
+        foreign_hil = hil.link.stats.foreign_dropped if hil.link is not None else 0
         log.info(
-            "stopped at sim time %.2f s: %d frames, %d repeated, %d malformed datagrams dropped",
+            "stopped at sim time %.2f s: %d frames, %d repeated, %d malformed datagrams dropped, "
+            "%d messages refused by signing, %d from other systems (SYSID_ENFORCE), %d HIL datagrams "
+            "not from the plant, %d plant restarts, %d frames failed, %d telemetry messages not sent",
             max(hil.time_us, 0) * 1e-6, hil.frames_run, hil.frames_repeated, stats.malformed_dropped,
+            stats.signing_rejected, links.foreign_dropped, foreign_hil, hil.plant_restarts,
+            app.core.record.frame_errors, app.streams.builder_errors,
         )

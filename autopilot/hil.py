@@ -6,10 +6,16 @@ HIL_GPS into :mod:`autopilot.topics` samples (GPS fixes geodetic, as the receive
 estimator places them in its frame), hands each IMU frame to the flight core and answers it
 with exactly one HIL_ACTUATOR_CONTROLS stamped with the frame's ``time_usec``; only then does the
 handler do the frame's remaining work (telemetry), while the plant already computes the next frame.
-A re-sent frame (same ``time_usec``) is answered with the same controls and not run again; its
-HIL_GPS (the same fix again) is not taken again either.
+A re-sent frame (same ``time_usec``) is answered with the same controls and not run again, and the
+HIL_GPS re-sent with it (a fix with the ``time_usec`` of the last one) is not taken twice: what the
+estimator sees does not depend on the plant's wall-clock resends. A frame
+whose ``time_usec`` is earlier than the last one means the plant restarted (shared/CONTRACT.md; on
+loopback, datagrams are not reordered): the handler is told (:meth:`FrameHandler.on_plant_restart`:
+disarm, estimator, schedules and commander start over) and the frame runs as the new plant's first.
 HIL_STATE_QUATERNION (truth) is passed on for relaying only; it never reaches the estimator.
 BATTERY_STATUS (the plant's pack monitor) becomes a :class:`~autopilot.topics.BatterySample`.
+Datagrams from any address other than ``--sim`` are dropped before they are decoded (counted in
+``link.stats.foreign_dropped``, logged at most every 10 s): only the plant speaks on this link.
 """
 
 from __future__ import annotations
@@ -22,7 +28,8 @@ from typing import Protocol
 from autopilot.hil_samples import battery_sample, gnss_fix, sensor_frame
 from autopilot.topics import BaroSample, BatterySample, GnssFix, ImuSample, MagSample
 from flightkit.addresses import LinkAddress
-from flightkit.transport import MavlinkUdp, mavlink
+from flightkit.ratelimit import RepeatLimiter, with_held_count
+from flightkit.transport import Address, MavlinkUdp, mavlink
 
 log = logging.getLogger("autopilot.hil")
 
@@ -48,6 +55,9 @@ class FrameHandler(Protocol):
     def on_battery(self, battery: BatterySample) -> None:
         """The plant's pack reported its numbers."""
 
+    def on_plant_restart(self) -> None:
+        """The plant started over (its time went back); the next frame is its first."""
+
 
 class HilLink:
     """Bridge between the plant's UDP socket and a :class:`FrameHandler`."""
@@ -66,10 +76,12 @@ class HilLink:
         self.link: MavlinkUdp | None = None
         self.frames_run = 0
         self.frames_repeated = 0
+        self.plant_restarts = 0
         self._last_frame_us = -1
-        self._last_gps_us = -1
+        self._last_fix_us = -1
         self._last_answer: mavlink.MAVLink_message | None = None
         self._heartbeat_task: asyncio.Task[None] | None = None
+        self._foreign_log = RepeatLimiter(per_window=1, window_s=10.0, max_keys=1)
 
     @property
     def time_us(self) -> int:
@@ -78,7 +90,9 @@ class HilLink:
 
     async def open(self) -> None:
         """Open the socket and start the 1 Hz heartbeat."""
-        self.link = await MavlinkUdp.open(self.sim_address, self.system_id, 1, self._on_message)
+        self.link = await MavlinkUdp.open(
+            self.sim_address, self.system_id, 1, self._on_message, accept_sender=self._from_plant
+        )
         self._heartbeat_task = asyncio.create_task(self._heartbeat_loop())
 
     def close(self) -> None:
@@ -120,6 +134,17 @@ class HilLink:
         )
         return True
 
+    def _from_plant(self, sender: Address) -> bool:
+        """True for the ``--sim`` address; anything else is logged (at most every 10 s) and dropped."""
+        if sender == (self.sim_address.host, self.sim_address.port):
+            return True
+        held = self._foreign_log.admit("foreign")
+        if held is not None:
+            plant = f"{self.sim_address.host}:{self.sim_address.port}"
+            text = f"HIL datagram from {sender[0]}:{sender[1]} ignored: the plant is {plant}"
+            log.warning("%s", with_held_count(text, held))
+        return False
+
     def _on_message(self, msg: mavlink.MAVLink_message, link: MavlinkUdp) -> None:
         kind = msg.get_type()
         if kind == "HIL_SENSOR":
@@ -132,9 +157,9 @@ class HilLink:
             self.handler.on_battery(battery_sample(msg, max(self._last_frame_us, 0)))
 
     def _on_gps(self, msg: mavlink.MAVLink_hil_gps_message) -> None:
-        if msg.time_usec == self._last_gps_us:  # the fix of a re-sent frame: taken once, as the frame
+        if msg.time_usec == self._last_fix_us:  # the fix again, in the datagram of a re-sent frame
             return
-        self._last_gps_us = msg.time_usec
+        self._last_fix_us = msg.time_usec
         self.handler.on_gps(gnss_fix(msg))
 
     def _on_sensor(self, msg: mavlink.MAVLink_hil_sensor_message, link: MavlinkUdp) -> None:
@@ -144,7 +169,11 @@ class HilLink:
             link.send(self._last_answer)
             return
         if t_us < self._last_frame_us:
-            log.warning("plant time went back from %d to %d us; following it", self._last_frame_us, t_us)
+            self.plant_restarts += 1
+            log.warning("plant time went back from %d to %d us: the plant restarted; starting over",
+                        self._last_frame_us, t_us)
+            self._last_answer = None
+            self.handler.on_plant_restart()
         self._last_frame_us = t_us
         frame = sensor_frame(msg)
         if frame is None:

@@ -17,6 +17,10 @@ station can set the wrench the motors produce (eq (10) of the commands) beside t
 DEBUG_FLOAT_ARRAY ``MPC_SOLVES`` carries every step of the online solvers (the MPCs, the LQR): the
 kinds of constraint active, solve time and iterations, and whether the fallback flew it, in the
 encoding of :mod:`flightkit.solves`; each tick sends the steps since the last one.
+A broken estimate (NaN or infinite) never stops a stream: float fields carry NaN (MAVLink's "unknown"),
+integer fields the type's maximum (:mod:`flightkit.mavfields`: INT32_MAX lat/lon/alt, INT16_MAX
+speeds and VFR_HUD heading, UINT16_MAX ``hdg``, throttle and PWM), and a negative variance an
+accuracy of NaN.
 
 NAMED_VALUE_INT carries the solvers' health counters the way PX4 exposes custom debug values:
 ``MPC_FAIL`` (QPs not solved to tolerance) and ``MPC_FALLBK`` (steps a fallback flew instead of the
@@ -37,6 +41,7 @@ from autopilot.topics import BatterySample
 from flightkit import solves
 from flightkit.frames import euler_from_quat
 from flightkit.home import home_position_message
+from flightkit.mavfields import UINT16_MAX, int16, int32, uint16
 from flightkit.transport import mavlink
 
 M = mavlink
@@ -52,7 +57,6 @@ _CONTROL = (
     | M.MAV_SYS_STATUS_AHRS
 )
 _BATTERY = M.MAV_SYS_STATUS_SENSOR_BATTERY
-_UINT16_UNKNOWN = 65535
 _CELL_FIELDS = 10
 _POSITION_TARGET_MASK = M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 _ATTITUDE_TARGET_MASK = 0  # body rates, thrust and attitude all given
@@ -109,7 +113,9 @@ class Telemetry:
         return max(self._record.estimate.state.time_us, 0) // 1000
 
     def sys_status(self) -> M.MAVLink_sys_status_message:
-        """Sensors present / enabled / healthy, the pre-arm bit, and link errors."""
+        """Sensors present / enabled / healthy, the pre-arm bit, and errors: ``errors_comm`` the
+        malformed datagrams, ``errors_count1`` the messages signing refused, ``errors_count2`` the
+        flight core's failed frames."""
         record = self._record
         health = record.health
         healthy = 0
@@ -124,7 +130,7 @@ class Telemetry:
         present = _SENSORS | _CONTROL | M.MAV_SYS_STATUS_PREARM_CHECK
         if self.core.commander.prearm_ok:
             healthy |= M.MAV_SYS_STATUS_PREARM_CHECK
-        voltage_mv, current_ca, remaining_pct = _UINT16_UNKNOWN, -1, -1
+        voltage_mv, current_ca, remaining_pct = UINT16_MAX, -1, -1
         battery = record.battery
         if battery is not None:
             present |= _BATTERY
@@ -134,7 +140,8 @@ class Telemetry:
         stats = self.links.stats
         return M.MAVLink_sys_status_message(
             present, present, healthy, 0, voltage_mv, current_ca, remaining_pct,
-            min(int(stats.drop_rate * 10000), 10000), min(stats.malformed_dropped, 65535), 0, 0, 0, 0,
+            min(int(stats.drop_rate * 10000), 10000), min(stats.malformed_dropped, 65535),
+            min(stats.signing_rejected, 65535), min(record.frame_errors, 65535), 0, 0,
         )
 
     def battery_status(self) -> M.MAVLink_battery_status_message | None:
@@ -146,7 +153,7 @@ class Telemetry:
         voltage_mv, current_ca, remaining_pct = _battery_numbers(battery)
         cells = max(battery.cells, 1)
         cell_mv = min(65534, round(voltage_mv / cells))
-        voltages = [cell_mv] * cells + [_UINT16_UNKNOWN] * (_CELL_FIELDS - cells)
+        voltages = [cell_mv] * cells + [UINT16_MAX] * (_CELL_FIELDS - cells)
         consumed = round(battery.consumed_mah) if math.isfinite(battery.consumed_mah) else -1
         return M.MAVLink_battery_status_message(
             0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 32767, voltages, current_ca, consumed, -1,
@@ -190,10 +197,9 @@ class Telemetry:
         v = s.vel_ned_mps
         yaw_deg = math.degrees(euler_from_quat(s.quat_wxyz)[2]) % 360.0
         return M.MAVLink_global_position_int_message(
-            self._time_boot_ms, round(here.lat_deg * 1e7), round(here.lon_deg * 1e7),
-            round(here.alt_m * 1000),
-            round(home.height_above_m(float(s.pos_ned_m[2])) * 1000), round(v[0] * 100), round(v[1] * 100),
-            round(v[2] * 100), round(yaw_deg * 100),
+            self._time_boot_ms, int32(here.lat_deg * 1e7), int32(here.lon_deg * 1e7),
+            int32(here.alt_m * 1000), int32(home.height_above_m(float(s.pos_ned_m[2])) * 1000),
+            int16(v[0] * 100), int16(v[1] * 100), int16(v[2] * 100), uint16(yaw_deg * 100),
         )
 
     def gps_raw_int(self) -> M.MAVLink_gps_raw_int_message | None:
@@ -216,8 +222,8 @@ class Telemetry:
         s = record.estimate.state
         v = s.vel_ned_mps
         ground_speed = math.hypot(v[0], v[1])
-        heading = round(math.degrees(euler_from_quat(s.quat_wxyz)[2]) % 360.0)
-        throttle = round(100 * sum(record.motors) / 4)
+        heading = int16(math.degrees(euler_from_quat(s.quat_wxyz)[2]) % 360.0)
+        throttle = uint16(100 * sum(record.motors) / 4)
         origin = self.core.commander.origin
         alt_amsl = (origin.alt_m if origin else 0.0) - float(s.pos_ned_m[2])
         return M.MAVLink_vfr_hud_message(ground_speed, ground_speed, heading, throttle, alt_amsl, -v[2])
@@ -257,11 +263,14 @@ class Telemetry:
         def ratio(value: float) -> float:
             return value if math.isfinite(value) else 0.0
 
+        def sigma(variance: float) -> float:  # NaN for a negative (broken) variance, not a ValueError
+            return math.sqrt(variance) if variance >= 0.0 else math.nan
+
         return M.MAVLink_estimator_status_message(
             report.time_us, flags, ratio(health.gps_vel.test_ratio),
             ratio(health.gps_pos.test_ratio),
             ratio(health.baro.test_ratio), ratio(health.mag.test_ratio), 0.0, 0.0,
-            math.sqrt(var[0] + var[1]), math.sqrt(var[2]),
+            sigma(var[0] + var[1]), sigma(var[2]),
         )
 
     def attitude_target(self) -> M.MAVLink_attitude_target_message | None:
@@ -290,7 +299,7 @@ class Telemetry:
     def servo_output_raw(self) -> M.MAVLink_servo_output_raw_message:
         """Motor commands as PWM µs (1000 = 0, 2000 = full rotor speed)."""
         record = self._record
-        pwm = [round(_PWM_MIN_US + c * (_PWM_MAX_US - _PWM_MIN_US)) for c in record.motors]
+        pwm = [uint16(_PWM_MIN_US + c * (_PWM_MAX_US - _PWM_MIN_US)) for c in record.motors]
         return M.MAVLink_servo_output_raw_message(record.estimate.state.time_us, 0, *pwm, 0, 0, 0, 0)
 
     def actuator_output_status(self) -> M.MAVLink_actuator_output_status_message:

@@ -60,6 +60,7 @@ class FlightOptions(Protocol):
     link_timeout_s: float
     start_at_s: int
     plots: bool
+    signing_key: bytes | None  # MAVLink 2 signing key of the link; None: unsigned
 
 
 @dataclass(frozen=True)
@@ -265,7 +266,7 @@ async def _fly_logged(
 ) -> Outcome:
     """Open the link and fly within the wall-clock timeout; failures become an :class:`Outcome`."""
     try:
-        vehicle = await Vehicle.open(opts.connect, listeners, opts.link_timeout_s)
+        vehicle = await Vehicle.open(opts.connect, listeners, opts.link_timeout_s, opts.signing_key)
     except AddressError as exc:
         return Outcome(EXIT_USAGE, "failed", str(exc))
     progress.note(f"{READY_MARKER} listening on {opts.connect} for the vehicle")  # for the launcher

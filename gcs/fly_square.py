@@ -62,6 +62,7 @@ class SquareOptions:
     link_timeout_s: float = 5.0
     start_at_s: int = DEFAULT_START_AT_S
     plots: bool = True
+    signing_key: bytes | None = None
     acc_mps2: float | None = None  # the reference's horizontal acceleration limit; None: the vehicle's
     jerk_mps3: float | None = None  # the reference's horizontal jerk limit; None: the vehicle's
 

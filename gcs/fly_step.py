@@ -85,6 +85,7 @@ class StepOptions:
     link_timeout_s: float = 5.0
     start_at_s: int = DEFAULT_START_AT_S
     plots: bool = True
+    signing_key: bytes | None = None
 
 
 async def _wait_mode(vehicle: Vehicle, mode: FlightMode, what: str) -> None:

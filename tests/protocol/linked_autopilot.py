@@ -26,7 +26,9 @@ async def linked_autopilot() -> AsyncIterator[tuple[Autopilot, GroundStation]]:
     gcs = await GroundStation.open()
     links = await LinkSet.open([LinkAddress("udpout", "127.0.0.1", gcs.port)])
     try:
-        opts = argparse.Namespace(state_dir=None, controller="mpc", params=None, param_values={})
+        opts = argparse.Namespace(
+            state_dir=None, controller="mpc", params=None, param_values={}, signing_key=None
+        )
         yield Autopilot(opts, links), gcs
     finally:
         links.close()
