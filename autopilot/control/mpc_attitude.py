@@ -56,7 +56,11 @@ starts from that solution instead (OSQP's own warm start): bounds that bind tend
 and their multipliers are then already there (in a held full-thrust climb 15 iterations instead of
 80-160; in the ±35° roll step 2550 iterations in all instead of 4590, the bound then giving way by
 2.3 % instead of 1.3 %, the solver's tolerance). OSQP stops after
-``AMPC_MAX_ITER`` iterations, never on wall time, so one seed stays one flight. A solve not
+``AMPC_MAX_ITER`` iterations, never on wall time, so one seed stays one flight. The default, 200
+(about 2 ms), is set by the hardest problem of a nominal flight, the touchdown: the plant levels the
+vehicle within a physics step, and the gyro's frame mean reads 130-320 deg/s for one frame; braking
+that with every motor at a bound took 80-110 iterations on the tuning seeds 1000-1005 (100 made one
+of them fall back). In flight the solves end at the first check (5 iterations, p99 too). A solve not
 ``solved`` within that budget, or non-finite input, is a *failure*: ``update`` returns None and the
 caller flies its fallback (attitude P + rate PID) for that step. The controller is a
 :class:`autopilot.control.interface.Solver`; ``solver_stats`` names the kinds of bound active in the
@@ -175,7 +179,7 @@ class AttitudeMpcConfig:
     r_thr: float = param(
         "AMPC_R_THR", 0.02, 1e-6, 100.0, "s^3/m^2", "Weight on specific thrust off the setpoint's"
     )
-    max_iter: int = param("AMPC_MAX_ITER", 100, 5, 4000, "", "OSQP iteration budget per solve", is_int=True)
+    max_iter: int = param("AMPC_MAX_ITER", 200, 5, 4000, "", "OSQP iteration budget per solve", is_int=True)
     eps: float = param("AMPC_EPS", 3e-3, 1e-6, 1e-1, "", "OSQP relative tolerance")
     attitude: AttitudeConfig = field(default_factory=AttitudeConfig)
     thrust: ThrustVectorConfig = field(default_factory=ThrustVectorConfig)
