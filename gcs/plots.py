@@ -251,7 +251,7 @@ FIGURES: dict[str, Callable[[Sequence[Run]], Figure]] = {
 
 
 TIME_SERIES_FIGURES = (
-    "fig2_controller_inputs.png", "fig3_body_rates.png", "fig4_velocities.png", "fig5_euler_angles.png"
+    "fig2_control_inputs.png", "fig3_body_rates.png", "fig4_velocities.png", "fig5_euler_angles.png"
 )
 """The figures of FIGURES that any flight has (the others show the square)."""
 STEP_FIGURE = "step_response.png"
