@@ -156,6 +156,7 @@ class BrokenEstimate:
 
     def __init__(self, core: FlightCore) -> None:
         self.commander = core.commander
+        self._core = core
         record = core.record
         nan = math.nan
         state = EstimatedState(
@@ -169,6 +170,9 @@ class BrokenEstimate:
 
     def estimator_report(self) -> EstimatorReport:
         return self._report
+
+    def take_solves(self):  # type: ignore[no-untyped-def]
+        return self._core.take_solves()
 
 
 def test_telemetry_built_from_a_broken_estimate_keeps_streaming_with_unknown_values() -> None:
