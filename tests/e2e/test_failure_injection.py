@@ -137,7 +137,8 @@ def test_motor_off_brings_the_vehicle_down_in_a_yaw_spin(tmp_path: Path) -> None
     # peaks near FD_FAIL_R (56-79 deg measured), so the failure detector may end it first
     out = fly(tmp_path, (M.FAILURE_UNIT_SYSTEM_MOTOR, M.FAILURE_TYPE_OFF, 1, 0), 30.0)
     assert "Failure injected: motor 1 off" in out.texts
-    assert "Failsafe: EKF unhealthy, landing" in out.texts
+    ended_by = ("Failsafe: EKF unhealthy, landing", "Failsafe: attitude failure")  # whichever comes first
+    assert any(t.startswith(ended_by) for t in out.texts), out.texts
     assert not out.armed and out.disarmed_after_s is not None and out.disarmed_after_s < 25.0
     drop_m = out.truth_ned_m[-1][2] - out.truth_ned_m[0][2]
     assert drop_m == pytest.approx(5.17, abs=0.3), drop_m  # on the ground
