@@ -43,6 +43,8 @@ does.
 **Rate bounds.** ``MC_*RATE_MAX``, or the setpoint's ``rate_max_frd_rps`` where tighter (the flight
 core's touchdown limit), from the second predicted state on (the first is the measurement's:
 :data:`_FIRST_BOUNDED_STEP`); the command's ``rates_frd_rps`` are the planned rates of the next step.
+The plan starts from the measured rates, except for a frame in which they jump further from the
+model's prediction than :data:`_RATE_JUMP_MAX_RPS` (an impulse from outside: the ground at touchdown).
 
 **Lag state.** The achieved thrust and torques are not measured: they are propagated through the motor
 lag from the commands applied between calls; the caller says which command it flew each step
@@ -56,11 +58,8 @@ starts from that solution instead (OSQP's own warm start): bounds that bind tend
 and their multipliers are then already there (in a held full-thrust climb 15 iterations instead of
 80-160; in the ±35° roll step 2550 iterations in all instead of 4590, the bound then giving way by
 2.3 % instead of 1.3 %, the solver's tolerance). OSQP stops after
-``AMPC_MAX_ITER`` iterations, never on wall time, so one seed stays one flight. The default, 200
-(about 2 ms), is set by the hardest problem of a nominal flight, the touchdown: the plant levels the
-vehicle within a physics step, and the gyro's frame mean reads 130-320 deg/s for one frame; braking
-that with every motor at a bound took 80-110 iterations on the tuning seeds 1000-1005 (100 made one
-of them fall back). In flight the solves end at the first check (5 iterations, p99 too). A solve not
+``AMPC_MAX_ITER`` iterations, never on wall time, so one seed stays one flight. On the nominal square
+the solves end at the first check (5 iterations, p99 too; at most 30, tuning seeds 1000-1005). A solve not
 ``solved`` within that budget, or non-finite input, is a *failure*: ``update`` returns None and the
 caller flies its fallback (attitude P + rate PID) for that step. The controller is a
 :class:`autopilot.control.interface.Solver`; ``solver_stats`` names the kinds of bound active in the
@@ -119,9 +118,18 @@ _FIRST_BOUNDED_STEP = 2
 """The first predicted state with rate and tilt rows. x_1 is set by the estimate and the torques already
 achieved (the motor lag): the first input moves its rates by at most its angular acceleration times
 1.4 ms (8 ms steps, 20 ms lag), about 6 deg/s. A bound on x_1 is a bound on the measurement: after an
-impulse the vehicle did not cause (the ground's at touchdown: one 4 ms gyro frame of 228 deg/s) its
-slack is forced, and ADMM needed 220 iterations for what is solved in 20 without it. In undisturbed
-flight nothing is lost: this solve's x_1 was the previous solve's x_2, which was bounded."""
+impulse the vehicle did not cause its slack is forced (a take-over at 228 deg/s: ADMM needed 220
+iterations for what is solved in 20 without it). In undisturbed flight nothing is lost: this solve's x_1
+was the previous solve's x_2, which was bounded."""
+
+_RATE_JUMP_MAX_RPS = math.radians(20.0)
+"""A measured body rate further than this from the model's prediction of it, one frame on, is an
+impulse from outside, not the vehicle's rotation: the plant levels a tilted vehicle at touchdown within
+one physics step, and the gyro's frame mean reads 130-320 deg/s for that one frame, the vehicle at rest
+at its end. For that frame the plan starts from the prediction (the next frame's measurement is taken
+whatever it is); planning from it would brake a rotation that is over with every motor at a bound, on
+the ground (80-110 iterations on the tuning seeds 1000-1005, over the budget on seed 1000). In flight
+the prediction is off by at most 2.9 deg/s (seed 0's square), in a ±35° roll step never by 20 deg/s."""
 
 _RATE_STATES = [state_index(ch, 1) for ch in (1, 2, 3)]
 _TILT_STATES = [state_index(ch, 0) for ch in (1, 2)]
@@ -179,7 +187,7 @@ class AttitudeMpcConfig:
     r_thr: float = param(
         "AMPC_R_THR", 0.02, 1e-6, 100.0, "s^3/m^2", "Weight on specific thrust off the setpoint's"
     )
-    max_iter: int = param("AMPC_MAX_ITER", 200, 5, 4000, "", "OSQP iteration budget per solve", is_int=True)
+    max_iter: int = param("AMPC_MAX_ITER", 100, 5, 4000, "", "OSQP iteration budget per solve", is_int=True)
     eps: float = param("AMPC_EPS", 3e-3, 1e-6, 1e-1, "", "OSQP relative tolerance")
     attitude: AttitudeConfig = field(default_factory=AttitudeConfig)
     thrust: ThrustVectorConfig = field(default_factory=ThrustVectorConfig)
@@ -346,7 +354,7 @@ class AttitudeMpcController:
         self._u[self._rows["eq"]] = 0.0
         self._l[self._rows["slack"]] = 0.0
         self._set_rate_bounds(self.rate_max_rps)
-        # Views of the tilt rows' bounds, (N, roll/pitch, upper/lower row).
+        # Views of the tilt rows' bounds, (bounded steps, roll/pitch, upper/lower row).
         self._tilt_u = self._u[self._rows["tilt"]].reshape(self._bounded_steps, 2, 2)
         self._tilt_l = self._l[self._rows["tilt"]].reshape(self._bounded_steps, 2, 2)
         # Prediction times, and the indices of the vertical states and of their linear cost.
@@ -421,6 +429,8 @@ class AttitudeMpcController:
         non-finite ``last``) starts from idle motors, as before takeoff.
         """
         self._continue_last = False
+        self._rates_planned: np.ndarray | None = None  # the rates the last plan started from (rad/s)
+        self._rates_held = False  # that plan started from the prediction, not the measurement
         applied = None if last is None else self._input_of(last)
         if applied is None:
             self._achieved = self._idle_u.copy()
@@ -456,17 +466,18 @@ class AttitudeMpcController:
         """One control step at ``state.time_us``; None if it failed (non-finite input, not solved within
         the iteration budget). The setpoint's ``reference`` is the vertical reference (module text),
         its ``rate_max_frd_rps`` a tighter bound on the planned rates."""
+        achieved_before, ran_us = self._achieved, self._last_update_us
         self._advance_lag(state.time_us)
         self._last_update_us = state.time_us
         q = _unit(state.quat_wxyz)
         qd = _unit(setpoint.quat_wxyz)
-        rates = np.asarray(state.rates_frd_rps, dtype=float)
+        measured = np.asarray(state.rates_frd_rps, dtype=float)
         thrust_sp_n = float(setpoint.thrust_n)
         rate_max = self._rate_bound_of(setpoint.rate_max_frd_rps)
-        if q is None or qd is None or rate_max is None or not np.isfinite(rates).all() or not math.isfinite(
-            thrust_sp_n
-        ):
+        finite = bool(np.isfinite(measured).all()) and math.isfinite(thrust_sp_n)
+        if q is None or qd is None or rate_max is None or not finite:
             return self._failed("non-finite input")
+        rates = self._rates_to_plan_from(measured, state.time_us, ran_us, achieved_before)
         thrust_sp_n = max(thrust_sp_n, 0.0)
         if not np.array_equal(rate_max, self._rate_bound_rps):
             self._set_rate_bounds(rate_max)
@@ -596,6 +607,7 @@ class AttitudeMpcController:
         return out
 
     def _failed(self, status: str) -> None:
+        self._rates_planned = None
         self._failures += 1
         self._last_status = status
         self._last_active = ConstraintKind.NONE
@@ -607,6 +619,26 @@ class AttitudeMpcController:
         if not (math.isfinite(command.thrust_n) and np.isfinite(torque).all()):
             return None
         return np.array([max(float(command.thrust_n), 0.0), *torque]) / self._scale
+
+    def _rates_to_plan_from(
+        self, measured: np.ndarray, time_us: int, ran_us: int | None, achieved_before: np.ndarray
+    ) -> np.ndarray:
+        """The body rates (rad/s) the plan starts from: the measurement, or, for one frame, the model's
+        prediction from the last frame's rates and the torques achieved since, when the measurement
+        is further from it than :data:`_RATE_JUMP_MAX_RPS` (an impulse from outside)."""
+        previous, held = self._rates_planned, self._rates_held
+        self._rates_held = False
+        rates = measured
+        fresh = ran_us is not None and 0 < time_us - ran_us <= _LAG_FRESH_US
+        if previous is not None and fresh and not held:
+            inertia = self._inertia
+            gyroscopic = np.cross(previous, inertia * previous) / inertia
+            alpha = 0.5 * (achieved_before[1:] + self._achieved[1:]) - gyroscopic
+            predicted = previous + (time_us - ran_us) * 1e-6 * alpha
+            if np.abs(measured - predicted).max() > _RATE_JUMP_MAX_RPS:
+                rates, self._rates_held = predicted, True
+        self._rates_planned = rates
+        return rates
 
     def _advance_lag(self, time_us: int) -> None:
         """Move the achieved-input estimate through the motor lag to ``time_us``."""

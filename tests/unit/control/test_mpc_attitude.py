@@ -230,9 +230,9 @@ def test_a_solve_over_its_iteration_budget_is_reported_as_a_failure() -> None:
     assert generous.solver_stats().failures == 0
 
 
-def test_a_measured_rate_beyond_its_bound_is_solved_within_the_budget() -> None:
-    """A touchdown's impact as the gyro saw it at seed 0's landing (one 4 ms frame of 228 deg/s roll,
-    115 deg/s pitch): the next state's rates are the measurement's, whatever the command."""
+def test_taking_over_a_vehicle_rotating_beyond_the_bound_is_solved_within_the_budget() -> None:
+    """228 deg/s roll, 115 deg/s pitch at the start: the next state's rates are the measurement's,
+    whatever the command."""
     vehicle = Vehicle()
     vehicle.state = dataclasses.replace(vehicle.state, rates_frd_rps=tuple(np.radians([228.0, 115.0, 0.7])))
     controller = started(mpc(), vehicle)
@@ -241,6 +241,25 @@ def test_a_measured_rate_beyond_its_bound_is_solved_within_the_budget() -> None:
     plan = controller.last_plan
     assert plan is not None and "motor" in controller.solver_stats().active_constraints  # braking hard
     assert np.all(np.diff(plan.rates_frd_rps[:, 0]) < 0.0)  # the roll rate falls at every step
+
+
+def test_a_one_frame_rate_jump_is_an_impulse_the_plan_does_not_start_from() -> None:
+    # GIVEN the MPC holding hover
+    vehicle = Vehicle()
+    controller = started(mpc(), vehicle)
+    vehicle.fly(controller, lambda t: attitude(), 0.1)
+    # WHEN one frame's estimate rolls at 150 deg/s (as the gyro's mean over a touchdown, the vehicle at
+    # rest at its end) THEN the plan starts from the rates the model predicted
+    jolted = vehicle.estimate()
+    jolted.rates_frd_rps = np.radians([150.0, 0.0, 0.0])
+    out = controller.update(jolted, attitude())
+    assert out is not None and np.degrees(np.abs(controller.last_plan.rates_frd_rps[0])).max() < 1.0
+    assert np.degrees(np.abs(out.rates_frd_rps)).max() < 5.0
+    controller.applied(out)
+    # AND WHEN the next frame says so again THEN it is taken: the plan starts from it
+    jolted.time_us += FRAME_US
+    assert controller.update(jolted, attitude()) is not None
+    assert np.degrees(controller.last_plan.rates_frd_rps[0, 0]) == pytest.approx(150.0, abs=0.1)
 
 
 def test_non_finite_input_is_a_failure() -> None:
