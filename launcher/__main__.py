@@ -27,11 +27,15 @@ GROUPS = {"both": COMPARISON, "all": controller_names()}
 
 
 async def fly_one(run_dir: Path, controller: str, seed: int, args: list[str], sitl_args: list[str]) -> int:
-    """Fly the square once with ``controller``; the ground station's exit code."""
-    async with Stack(run_dir, controller=controller, seed=seed, sitl_args=sitl_args, echo_gcs=True) as stack:
-        return await stack.run_gcs(
-            ["fly-square", "--controller", controller, "--seed", str(seed), "--out", str(run_dir), *args]
-        )
+    """Fly the square once with ``controller``; the ground station's exit code. The station listens
+    before the autopilot starts, so it hears the first heartbeat: the vehicle's clock runs many times
+    faster than the wall clock on the ground, and a station that waits for a later one may start the
+    mission after ``--start-at`` (then not the seed's flight)."""
+    gcs_args = ["fly-square", "--controller", controller, "--seed", str(seed), "--out", str(run_dir), *args]
+    async with Stack(
+        run_dir, controller=controller, seed=seed, sitl_args=sitl_args, echo_gcs=True, gcs_args=gcs_args
+    ) as stack:
+        return await stack.wait_gcs()
 
 
 async def report(run_dirs: list[Path], out_dir: Path) -> int:

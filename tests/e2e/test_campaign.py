@@ -163,9 +163,10 @@ def test_a_campaign_flight_is_the_flight_flystack_flies_for_that_seed(scheduler:
 
     # WHEN the launcher flies that seed as `flystack fly` does
     async def fly() -> int:
-        async with Stack(tmp_path / "flystack", controller="pid", seed=1) as stack:
-            return await stack.run_gcs(["fly-square", "--side", "4", "--alt", "2", "--controller", "pid",
-                                        "--seed", "1", "--out", str(tmp_path / "flystack")])
+        gcs_args = ["fly-square", "--side", "4", "--alt", "2", "--controller", "pid", "--seed", "1",
+                    "--out", str(tmp_path / "flystack")]
+        async with Stack(tmp_path / "flystack", controller="pid", seed=1, gcs_args=gcs_args) as stack:
+            return await stack.wait_gcs()
 
     assert asyncio.run(fly()) == 0
     # THEN both flew the same flight

@@ -102,10 +102,11 @@ def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int, Pa
     async def every() -> dict[str, tuple[int, Path]]:
         results = {}
         for controller in controller_names():
-            async with Stack(root / f"stack-{controller}", controller=controller, seed=0) as stack:
-                out = root / controller
-                status = await stack.run_gcs(fly_square_args(out, controller, "--seed", "0"))
-                results[controller] = (status, out)
+            out = root / controller
+            gcs_args = fly_square_args(out, controller, "--seed", "0")  # listening first, as flystack
+            async with Stack(root / f"stack-{controller}", controller=controller, seed=0,
+                             gcs_args=gcs_args) as stack:
+                results[controller] = (await stack.wait_gcs(), out)
         return results
 
     flown = asyncio.run(every())
@@ -179,8 +180,9 @@ def test_every_solver_step_is_heard_with_its_constraint_activity(
 def test_the_same_seed_flies_the_same_flight(flights: dict[str, tuple[int, Path]], tmp_path: Path) -> None:
     # GIVEN the MPC flight of seed 0; WHEN seed 0 is flown again on a fresh stack
     async def again() -> int:
-        async with Stack(tmp_path / "stack", controller="mpc", seed=0) as stack:
-            return await stack.run_gcs(fly_square_args(tmp_path / "again", "mpc", "--seed", "0"))
+        gcs_args = fly_square_args(tmp_path / "again", "mpc", "--seed", "0")
+        async with Stack(tmp_path / "stack", controller="mpc", seed=0, gcs_args=gcs_args) as stack:
+            return await stack.wait_gcs()
 
     assert asyncio.run(again()) == 0
     runs = (flights["mpc"][1], tmp_path / "again")

@@ -68,11 +68,11 @@ def test_crashed_component_stops_the_run_and_leaves_no_process(tmp_path: Path) -
 
 
 def test_sigint_stops_every_process(tmp_path: Path) -> None:
-    # GIVEN a run whose ground station has started
+    # GIVEN a run whose processes have all started (the ground station first, the autopilot last)
     run_dir = tmp_path / "sigint-run"
     proc = _start_flystack(run_dir)
     try:
-        _wait_for(lambda: (run_dir / "gcs.log").exists(), 60, "the ground station to start")
+        _wait_for(lambda: (run_dir / "autopilot.log").exists(), 60, "the autopilot to start")
         time.sleep(1.0)
         # WHEN the user presses Ctrl-C
         os.killpg(proc.pid, signal.SIGINT)
