@@ -129,7 +129,8 @@ one physics step, and the gyro's frame mean reads 130-320 deg/s for that one fra
 at its end. For that frame the plan starts from the prediction (the next frame's measurement is taken
 whatever it is); planning from it would brake a rotation that is over with every motor at a bound, on
 the ground (80-110 iterations on the tuning seeds 1000-1005, over the budget on seed 1000). In flight
-the prediction is off by at most 2.9 deg/s (seed 0's square), in a ±35° roll step never by 20 deg/s."""
+the prediction is off by at most 3.3 deg/s (squares of tuning seeds 1000, 1001), in a ±35° roll step
+never by 20 deg/s; the touchdown frames there read 247 and 321 deg/s."""
 
 _RATE_STATES = [state_index(ch, 1) for ch in (1, 2, 3)]
 _TILT_STATES = [state_index(ch, 0) for ch in (1, 2)]
