@@ -47,12 +47,10 @@ from scipy.stats import truncnorm
 from flightkit.controllers import controller_names
 
 Scalar = bool | int | float | str
-CAMPAIGN_START_AT_S = 8
-"""The campaign's ``gcs fly-* --start-at`` (vehicle s) unless a spec sets ``start_at``: the earliest
-whole second that keeps one seed one flight. The origin has its 50 GPS fixes at 4.9 s, the pre-arm
-checks pass in the SYS_STATUS of 5.0 s, and a ground station that listened before the autopilot
-started has its mission verified by 5.1-5.2 s, 1.3 s before it arms at S − 1.5 s. With a GPS height
-reference the EKF's height has not settled by then (docs/results.md, "Ground time")."""
+CAMPAIGN_START_AT_S = 20
+"""The campaign's ``gcs fly-* --start-at`` (vehicle s) unless a spec sets ``start_at``: flystack's.
+8 s was the earliest that kept one seed one flight (docs/results.md, "Ground time") until the
+compiled plant made the ground run faster: a tuning flight's start was then acknowledged at 8.52 s."""
 DEFAULT_TIMEOUT_S = 300.0
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
 """Controller and condition names: they name folders (runs/<condition>/<controller>/<seed>/)."""

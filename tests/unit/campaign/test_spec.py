@@ -32,7 +32,7 @@ def test_a_spec_names_every_combination_with_the_campaign_defaults() -> None:
     assert heavy.sitl_args == ("--mass-scale=1.2", "--wind=3,0,0")
     assert heavy.params == (("EKF_TAU_POS", 0),)
     assert heavy.mission_args == (
-        "fly-square", "--start-at=8", "--no-plots", "--side=4", "--controller", "pid", "--seed", "1")
+        "fly-square", "--start-at=20", "--no-plots", "--side=4", "--controller", "pid", "--seed", "1")
     values = dict(heavy.sitl_values)  # every value the plant runs with, its defaults included
     assert (values["mass_scale"], values["wind"], values["inertia_scale"]) == (1.2, "3.0,0.0,0.0", 1.0)
     assert heavy.run_path == Path("heavy/pid/1")
@@ -92,7 +92,7 @@ def test_a_condition_flies_the_mission_with_flags_of_its_own() -> None:
     )
     args = {f.condition: f.mission_args for f in flights}
     # THEN each flies the spec's flags with its own in their place (a negative value as --flag=value)
-    common = ("fly-step", "--start-at=8", "--no-plots", "--alt=5")
+    common = ("fly-step", "--start-at=20", "--no-plots", "--alt=5")
     assert args["north"] == (*common, "--size=2", "--controller", "pid", "--seed", "2000")
     assert args["down"] == (*common, "--size=-2", "--axis=down", "--controller", "pid", "--seed", "2000")
     assert flights[0].settings_hash != flights[1].settings_hash
