@@ -21,6 +21,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from campaign.results import TABLE
+from campaign.spec import CAMPAIGN_START_AT_S
 from gcs.metrics import METRICS
 from launcher.stack import Stack
 from tests.conftest import ROOT
@@ -135,7 +136,8 @@ def test_a_campaign_across_two_workers_has_one_ok_row_per_flight_from_both(flown
     assert all(r["status"] == "ok" for r in table.values()), [r["reason"] for r in table.values()]
     assert len({r["worker"] for r in table.values()}) == 2  # both workers flew flights
     for (_, controller, seed), r in table.items():
-        assert (r["controller_type"], r["start_at_s"], r["sitl.mass_scale"]) == (controller, 8, 1.0)
+        expected = (controller, CAMPAIGN_START_AT_S, 1.0)
+        assert (r["controller_type"], r["start_at_s"], r["sitl.mass_scale"]) == expected
         assert r["wall_s"] > 0 and r["sim_s"] > 0 and r["cross_track_straight_rmse_m"] is not None
         run_dir = flown["root"] / "dask" / "runs" / "nominal" / controller / str(seed)
         assert json.loads((run_dir / "summary.json").read_text())["seed"] == seed
