@@ -252,9 +252,16 @@ class FlightCore:
         return self._by_type[self.commander.config.controller_type]
 
     def _refresh_diagnostics(self) -> None:
-        """Collect the controllers' diagnostics (after a step that may have changed them); a solver's
-        step goes to the solve log."""
+        """Collect every controller's diagnostics (after they were built or carried their counts on)."""
         self._diagnostics = tuple(c.diagnostics() for c in self._by_type)
+        self._solve_log.note(self._state.time_us, self._diagnostics)
+
+    def _refresh_active_diagnostics(self) -> None:
+        """After a step of the flying controller: only its diagnostics can have moved (the others did
+        not run), so only its own are collected again; a solver's step goes to the solve log."""
+        i = self.commander.config.controller_type
+        d = self._diagnostics
+        self._diagnostics = (*d[:i], self._by_type[i].diagnostics(), *d[i + 1:])
         self._solve_log.note(self._state.time_us, self._diagnostics)
 
     def _take_over(self, controller: FlightController, position: bool, vehicle: bool) -> None:
@@ -304,7 +311,7 @@ class FlightCore:
             self._torque_sp = out.torque_sp
             self._motors = out.motors
             if vehicle is not self._inner.cascade:  # a vehicle-level controller of its own: its counts
-                self._refresh_diagnostics()
+                self._refresh_active_diagnostics()
         self._frame = self._frame_end(t_us, health)
         self._record = None  # this frame's record is made when first read
         self._failing_since_us = None
@@ -377,7 +384,7 @@ class FlightCore:
             setpoint = dataclasses.replace(setpoint, **changes)
             self._attitude_sp = setpoint
             self._thrust_frac = setpoint.thrust_n / self._airframe.max_thrust_n
-            self._refresh_diagnostics()
+            self._refresh_active_diagnostics()
         else:
             self._attitude_sp = None
             self._thrust_frac = 0.0

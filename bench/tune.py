@@ -76,6 +76,8 @@ class Dimension:
     high: float
     log: bool
     is_int: bool
+    default: float
+    """The autopilot's own value, clipped into [low, high]: trial 0."""
 
 
 def load_space(path: Path) -> tuple[Dimension, ...]:
@@ -97,7 +99,8 @@ def load_space(path: Path) -> tuple[Dimension, ...]:
                              f"[{spec.min_value:g}, {spec.max_value:g}]")
         if log and low <= 0.0:
             raise ValueError(f"{path}: {name}: a log range needs low > 0")
-        dims.append(Dimension(name, low, high, log, spec.param_type == "INT32"))
+        default = min(max(float(spec.default), low), high)
+        dims.append(Dimension(name, low, high, log, spec.param_type == "INT32", default))
     if not dims:
         raise ValueError(f"{path}: no parameters")
     return tuple(dims)
@@ -105,12 +108,7 @@ def load_space(path: Path) -> tuple[Dimension, ...]:
 
 def defaults(space: tuple[Dimension, ...]) -> dict[str, float]:
     """The autopilot's default of each dimension, clipped into its search range."""
-    values = {}
-    for d in space:
-        spec = param_spec(d.name)
-        assert spec is not None  # load_space checked the names
-        values[d.name] = min(max(float(spec.default), d.low), d.high)
-    return values
+    return {d.name: d.default for d in space}
 
 
 def trial_params(trial: optuna.trial.BaseTrial, space: tuple[Dimension, ...]) -> dict[str, float]:
@@ -133,10 +131,14 @@ def objectives(rows: list[dict[str, Any]]) -> tuple[float, float]:
     return sum(rmse) / len(rmse), sum(rate) / len(rate)
 
 
+def complete(trials: list[optuna.trial.FrozenTrial]) -> list[optuna.trial.FrozenTrial]:
+    """The trials that were flown and scored."""
+    return [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
+
+
 def best_for_weight(trials: list[optuna.trial.FrozenTrial], weight: float) -> optuna.trial.FrozenTrial:
     """The complete trial of least ``rmse + weight × rate``."""
-    done = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
-    return min(done, key=lambda t: (t.values[0] + weight * t.values[1], t.number))
+    return min(complete(trials), key=lambda t: (t.values[0] + weight * t.values[1], t.number))
 
 
 def _check_seeds(spec: CampaignSpec, path: Path) -> None:
@@ -188,14 +190,10 @@ def _front_table(trials: list[optuna.trial.FrozenTrial], space: tuple[Dimension,
     return "\n".join(lines)
 
 
-def _complete(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
-    return [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-
-
 def fly_trials(study: optuna.Study, client: Any, base: CampaignSpec, space: tuple[Dimension, ...],
                controller: str, out: Path, trials: int) -> None:
     """Ask, fly and tell until ``study`` has ``trials`` complete trials (their flights: rows in ``out``)."""
-    while len(_complete(study)) < trials:
+    while len(complete(study.trials)) < trials:
         trial = study.ask()
         params = trial_params(trial, space)
         name = f"{controller}-trial{trial.number:03d}"
@@ -217,7 +215,8 @@ def write_tuned(study: optuna.Study, space: tuple[Dimension, ...], controller: s
     for weight in weights:
         best = best_for_weight(study.trials, weight)
         path = tuned_dir / f"{controller}-w{weight:g}.params"
-        comment = (f"{controller} tuned by bench.tune: trial {best.number} of {len(_complete(study))}, "
+        flown = len(complete(study.trials))
+        comment = (f"{controller} tuned by bench.tune: trial {best.number} of {flown}, "
                    f"least RMSE + {weight:g} x rate on campaign {spec.name} ({seeds}):\n"
                    f"RMSE {best.values[0]:.4f} m, roll/pitch rate RMS {best.values[1]:.2f} deg/s")
         write_param_file(path, {d.name: best.params[d.name] for d in space}, ints, comment=comment)
@@ -252,8 +251,9 @@ def main(argv: list[str] | None = None) -> int:
         study.enqueue_trial(defaults(space))  # trial 0: the shipped values
     with runner.connect(args.scheduler, args.workers) as client:
         fly_trials(study, client, base, space, args.controller, out, args.trials)
+        flown = len(complete(study.trials))
         (out / "front.md").write_text(
-            f"# {args.controller}: the front of {len(_complete(study))} trials on campaign {base.name}\n\n"
+            f"# {args.controller}: the front of {flown} trials on campaign {base.name}\n\n"
             + _front_table(study.best_trials, space) + "\n")
         write_tuned(study, space, args.controller, base, args.weights, args.tuned_dir)
     return 0

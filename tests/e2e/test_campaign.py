@@ -25,7 +25,7 @@ from campaign.spec import CAMPAIGN_START_AT_S
 from gcs.metrics import METRICS
 from launcher.stack import Stack
 from tests.conftest import ROOT
-from tests.e2e.live import UNSEEDED, leftover_processes
+from tests.e2e.live import UNSEEDED, leftover_processes, wait_for
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(900)]
 SPEC = """name = "tiny"
@@ -61,14 +61,6 @@ def _kill(proc: subprocess.Popen[bytes]) -> None:
             proc.wait(5)
 
 
-def _wait_for(predicate, timeout_s: float, what: str) -> None:  # type: ignore[no-untyped-def]
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.2)
-    raise AssertionError(f"timed out waiting for {what}")
-
 
 @pytest.fixture(scope="module")
 def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
@@ -79,7 +71,7 @@ def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     procs = [_spawn([*dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                      "--scheduler-file", str(address_file)], root / "scheduler.log")]
     try:
-        _wait_for(address_file.exists, CLUSTER_READY_S, "the scheduler's address")
+        wait_for(address_file.exists, CLUSTER_READY_S, "the scheduler's address")
         address = json.loads(address_file.read_text())["address"]
         for name in ("w1", "w2"):
             procs.append(_spawn([*dask, "worker", address, "--nthreads", "1", "--no-dashboard", "--host",
@@ -208,10 +200,10 @@ def test_ctrl_c_stops_every_stack_on_the_workers_and_keeps_the_rows(scheduler: s
     argv = [sys.executable, "-m", "campaign", "run", str(spec), "--out", str(out), "--scheduler", scheduler]
     proc = _spawn(argv, tmp_path / "campaign.log")
     try:
-        _wait_for(lambda: (out / TABLE).exists() and len(pq.read_table(out / TABLE)) >= 1, 300, "a row")
+        wait_for(lambda: (out / TABLE).exists() and len(pq.read_table(out / TABLE)) >= 1, 300, "a row")
         flying = lambda: [p for p in out.glob("runs/*/*/*/autopilot.log") if "ready:" in p.read_text()  # noqa: E731
                           and not (p.parent / "summary.json").exists()]
-        _wait_for(lambda: bool(flying()), 120, "a flight in the air")
+        wait_for(lambda: bool(flying()), 120, "a flight in the air")
         # WHEN the user presses Ctrl-C
         os.killpg(proc.pid, signal.SIGINT)
         proc.wait(60)
@@ -220,6 +212,6 @@ def test_ctrl_c_stops_every_stack_on_the_workers_and_keeps_the_rows(scheduler: s
     # THEN it says so, no process of any flight is left on the workers, and the rows written are kept
     assert proc.returncode == 130, (tmp_path / "campaign.log").read_text()[-2000:]
     assert "interrupted: every stack stopped" in (tmp_path / "campaign.log").read_text()
-    _wait_for(lambda: leftover_processes(out) == [], 20, "the workers to stop their stacks")
+    wait_for(lambda: leftover_processes(out) == [], 20, "the workers to stop their stacks")
     kept = rows(out)
     assert 1 <= len(kept) < 4 and all(r["status"] == "ok" for r in kept.values())

@@ -12,18 +12,10 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import ROOT, processes_mentioning
-from tests.e2e.live import leftover_processes
+from tests.e2e.live import leftover_processes, wait_for
 
 pytestmark = pytest.mark.e2e
 
-
-def _wait_for(predicate, timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def _log_has(path: Path, text: str) -> bool:
@@ -50,8 +42,8 @@ def test_crashed_component_stops_the_run_and_leaves_no_process(tmp_path: Path) -
     run_dir = tmp_path / "crash-run"
     proc = _start_flystack(run_dir)
     try:
-        _wait_for(lambda: _log_has(run_dir / "autopilot.log", "ready:"), 60, "the autopilot to be ready")
-        _wait_for(lambda: (run_dir / "gcs.log").exists(), 30, "the ground station to start")
+        wait_for(lambda: _log_has(run_dir / "autopilot.log", "ready:"), 60, "the autopilot to be ready")
+        wait_for(lambda: (run_dir / "gcs.log").exists(), 30, "the ground station to start")
         autopilot = [p for p in processes_mentioning(str(run_dir)) if b"autopilot" in
                      Path(f"/proc/{p}/cmdline").read_bytes() and b"launcher" not in
                      Path(f"/proc/{p}/cmdline").read_bytes()]
@@ -72,7 +64,7 @@ def test_sigint_stops_every_process(tmp_path: Path) -> None:
     run_dir = tmp_path / "sigint-run"
     proc = _start_flystack(run_dir)
     try:
-        _wait_for(lambda: (run_dir / "autopilot.log").exists(), 60, "the autopilot to start")
+        wait_for(lambda: (run_dir / "autopilot.log").exists(), 60, "the autopilot to start")
         time.sleep(1.0)
         # WHEN the user presses Ctrl-C
         os.killpg(proc.pid, signal.SIGINT)
